@@ -1,0 +1,190 @@
+"""TOML aircraft files -> :class:`~flightdyn.aircraft.Aircraft` (format: docs/aircraft-format.md).
+
+Units are converted once, here; everything after this is SI, body axes, and the source
+document's control sign conventions.  Aerodynamic models register a loader for their
+``[aero] model`` name with :func:`register_aero_loader`, so new models plug in without
+touching this module.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import InputError
+from .model import Aircraft, ControlLimits, Geometry, MassProperties, Propulsion, Sensors
+from .schema import Section, key_lines
+
+TOP_LEVEL = ("aircraft", "mass", "geometry", "propulsion", "sensors", "controls", "aero")
+
+_AERO_LOADERS: dict[str, Callable] = {}
+
+
+def register_aero_loader(name: str, loader: Callable) -> None:
+    """``loader(section: Section, context: dict) -> AeroModel`` for ``[aero] model = name``.
+    ``context`` holds 'path' (the file's Path), 'mass', 'geometry' and 'units'."""
+    _AERO_LOADERS[name] = loader
+
+
+def read_toml(path: str | Path) -> tuple[dict, str]:
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise InputError("file not found", file=str(path)) from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError(f"cannot read file: {exc}", file=str(path)) from None
+    try:
+        return tomllib.loads(text), text
+    except tomllib.TOMLDecodeError as exc:
+        raise InputError(f"malformed TOML: {exc}", file=str(path),
+                         line=getattr(exc, "lineno", None)) from None
+
+
+def load_aircraft(path: str | Path) -> Aircraft:
+    """Read, convert and check an aircraft file; raises InputError on any problem."""
+    import flightdyn.aero  # noqa: F401  (registers the aerodynamic model loaders)
+
+    path = Path(path)
+    data, text = read_toml(path)
+    lines = key_lines(text)
+    root = Section(data, "", file=str(path), lines=lines)
+    for key in data:
+        if key not in TOP_LEVEL:
+            raise root.error(key, f"unknown table [{key}]{_hint(key)}")
+
+    head = _section(data, "aircraft", path, lines, required=True)
+    head.check_unknown(("name", "source", "units", "notes"))
+    units = head.string("units", default="SI", choices=("SI", "US"))
+    name = head.string("name", required=True)
+    source = head.string("source", default="")
+    head.string("notes")
+
+    def sec(key, required=False):
+        s = _section(data, key, path, lines, required=required)
+        if s is not None:
+            s.units = units
+        return s
+
+    mass = _mass(sec("mass", True))
+    geometry = _geometry(sec("geometry", True))
+    propulsion = _propulsion(sec("propulsion"))
+    sensors = _sensors(sec("sensors"))
+    limits = _limits(sec("controls"), propulsion)
+    aero_sec = sec("aero", True)
+    model = aero_sec.string("model", required=True, choices=tuple(_AERO_LOADERS))
+    context = {"path": path, "mass": mass, "geometry": geometry, "units": units}
+    aero = _AERO_LOADERS[model](aero_sec, context)
+    return Aircraft(name=name, source=source, mass=mass, geometry=geometry, aero=aero,
+                    propulsion=propulsion, sensors=sensors, limits=limits, path=str(path))
+
+
+def validate_file(path: str | Path) -> Aircraft:
+    """Run every check of :func:`load_aircraft` (the CLI's ``validate``)."""
+    return load_aircraft(path)
+
+
+def _hint(key):
+    from ..errors import closest
+    return closest(key, TOP_LEVEL)
+
+
+def _section(data, key, path, lines, required=False):
+    if key not in data:
+        if required:
+            raise InputError(f"missing required table [{key}]", file=str(path))
+        return None
+    return Section(data[key], key, file=str(path), lines=lines)
+
+
+def _mass(s: Section) -> MassProperties:
+    s.check_unknown(("mass", "weight", "Ixx", "Iyy", "Izz", "Ixz", "axes", "alpha_ref"))
+    if s.has("mass") == s.has("weight"):
+        raise s.error(None, "give exactly one of 'mass' and 'weight' in [mass]")
+    if s.has("mass"):
+        m = s.number("mass", dimension="mass", positive=True)
+    else:
+        from ..atmosphere import G0
+        m = s.number("weight", dimension="force", positive=True) / G0
+    ixx = s.number("Ixx", required=True, dimension="inertia", positive=True)
+    iyy = s.number("Iyy", required=True, dimension="inertia", positive=True)
+    izz = s.number("Izz", required=True, dimension="inertia", positive=True)
+    ixz = s.number("Ixz", default=0.0, dimension="inertia")
+    axes = s.string("axes", default="body", choices=("body", "stability"))
+    if ixx * izz <= ixz * ixz:
+        raise s.error("Ixz", f"inertia matrix is not positive definite: Ixx*Izz = "
+                             f"{ixx * izz:.6g} <= Ixz^2 = {ixz * ixz:.6g}")
+    inertia = np.array([[ixx, 0.0, -ixz], [0.0, iyy, 0.0], [-ixz, 0.0, izz]])
+    if axes == "stability":
+        a = s.number("alpha_ref", required=True, dimension="angle")
+        # columns: stability axes expressed in body axes (rotation about y by alpha_ref)
+        rot = np.array([[math.cos(a), 0.0, -math.sin(a)], [0.0, 1.0, 0.0],
+                        [math.sin(a), 0.0, math.cos(a)]])
+        inertia = rot @ inertia @ rot.T
+        ixx, iyy, izz, ixz = inertia[0, 0], inertia[1, 1], inertia[2, 2], -inertia[0, 2]
+    elif s.has("alpha_ref"):
+        raise s.error("alpha_ref", "'alpha_ref' only applies with axes = \"stability\"")
+    principal = np.linalg.eigvalsh(inertia)
+    for i, (a_, b_, c_) in enumerate(((0, 1, 2), (1, 2, 0), (2, 0, 1))):
+        if principal[a_] + principal[b_] < principal[c_] * (1.0 - 1e-12):
+            raise s.error(None, "inertias violate the triangle inequality (each principal "
+                                f"moment must not exceed the sum of the other two): "
+                                f"principal moments {principal[0]:.6g}, {principal[1]:.6g}, "
+                                f"{principal[2]:.6g} kg m^2")
+    return MassProperties(m, float(ixx), float(iyy), float(izz), float(ixz))
+
+
+def _geometry(s: Section) -> Geometry:
+    s.check_unknown(("S", "b", "cbar"))
+    return Geometry(s.number("S", required=True, dimension="area", positive=True),
+                    s.number("b", required=True, dimension="length", positive=True),
+                    s.number("cbar", required=True, dimension="length", positive=True))
+
+
+def _propulsion(s: Section | None) -> Propulsion:
+    if s is None:
+        return Propulsion()
+    s.check_unknown(("max_thrust", "density_exponent", "speed_exponent", "reference_speed",
+                     "h_eng"))
+    p = Propulsion(max_thrust=s.number("max_thrust", default=0.0, dimension="force",
+                                       nonnegative=True),
+                   density_exponent=s.number("density_exponent", default=0.0),
+                   speed_exponent=s.number("speed_exponent", default=0.0),
+                   reference_speed=s.number("reference_speed", default=0.0, dimension="speed",
+                                            nonnegative=True),
+                   h_eng=s.number("h_eng", default=0.0, dimension="angular_momentum"))
+    if p.speed_exponent != 0.0 and p.reference_speed <= 0.0:
+        raise s.error("reference_speed", "'reference_speed' (> 0) is required when "
+                                         "'speed_exponent' is not zero")
+    return p
+
+
+def _sensors(s: Section | None) -> Sensors:
+    if s is None:
+        return Sensors()
+    keys = ("x_a", "y_a", "z_a", "x_nb", "y_nb", "z_nb")
+    s.check_unknown(keys)
+    v = [s.number(k, default=0.0, dimension="length") for k in keys]
+    return Sensors(tuple(v[:3]), tuple(v[3:]))
+
+
+def _limits(s: Section | None, propulsion: Propulsion) -> ControlLimits:
+    base = ControlLimits()
+    if s is None:
+        return base
+    s.check_unknown(("da", "de", "dr", "dT"))
+    lower, upper = list(base.lower), list(base.upper)
+    for i, key in enumerate(("da", "de", "dr")):
+        lo_hi = s.pair(key, dimension="angle")
+        if lo_hi:
+            lower[i], upper[i] = lo_hi
+    dt = s.pair("dT")
+    if dt:
+        if dt[0] < 0.0 or dt[1] > 1.0:
+            raise s.error("dT", f"throttle limits must lie within [0, 1], got {list(dt)}")
+        lower[3], upper[3] = dt
+    return ControlLimits(tuple(lower), tuple(upper))

@@ -1,0 +1,145 @@
+"""Typed, checked access to one table of a TOML aircraft file.
+
+Every accessor raises :class:`~flightdyn.errors.InputError` naming the file, the dotted key
+and its line when a value is missing, of the wrong type, not finite or out of range.
+Quantities may be plain numbers (in the file's unit system) or strings with a unit suffix
+("176ft/s", "0.6deg"), which then win over the file's units.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+
+from ..errors import InputError, closest
+from ..units import US_FACTORS, parse_quantity
+
+# dimension -> dimension understood by parse_quantity for strings with a unit
+_PARSE_DIMENSION = {"length": "length", "speed": "speed", "angle": "angle", "rate": "rate",
+                    "force": "force", "time": "time"}
+
+
+def key_lines(text: str) -> dict[str, int]:
+    """Map dotted keys ('mass.Ixx') and tables ('mass') to their 1-based line numbers."""
+    lines: dict[str, int] = {}
+    table = ""
+    header = re.compile(r"^\s*\[\[?\s*([A-Za-z0-9_.\-\" ]+?)\s*\]\]?\s*(#.*)?$")
+    assign = re.compile(r"^\s*([A-Za-z0-9_\-\"]+)\s*=")
+    for n, line in enumerate(text.splitlines(), start=1):
+        m = header.match(line)
+        if m:
+            table = m.group(1).replace('"', "").replace(" ", "")
+            lines.setdefault(table, n)
+            continue
+        m = assign.match(line)
+        if m:
+            key = m.group(1).strip('"')
+            lines.setdefault(f"{table}.{key}" if table else key, n)
+    return lines
+
+
+class Section:
+    """One TOML table with checked accessors; ``name`` is its dotted path."""
+
+    def __init__(self, data: dict, name: str, *, file: str, lines: dict[str, int],
+                 units: str = "SI"):
+        if not isinstance(data, dict):
+            raise InputError(f"'{name}' must be a table", file=file, key=name,
+                             line=lines.get(name))
+        self.data, self.name, self.file, self.lines, self.units = data, name, file, lines, units
+        self.used: set[str] = set()
+
+    # -- errors ---------------------------------------------------------------------------
+    def error(self, key: str | None, reason: str) -> InputError:
+        dotted = f"{self.name}.{key}" if key else self.name
+        return InputError(reason, file=self.file, key=dotted,
+                          line=self.lines.get(dotted, self.lines.get(self.name)))
+
+    def has(self, key: str) -> bool:
+        return key in self.data
+
+    def sub(self, key: str, *, required: bool = False) -> "Section | None":
+        if key not in self.data:
+            if required:
+                raise self.error(None, f"missing required table [{self.name}.{key}]")
+            return None
+        self.used.add(key)
+        return Section(self.data[key], f"{self.name}.{key}", file=self.file, lines=self.lines,
+                       units=self.units)
+
+    def check_unknown(self, valid) -> None:
+        """Reject keys not in ``valid``, suggesting the closest valid one."""
+        valid = list(valid)
+        for key in self.data:
+            if key not in valid:
+                raise self.error(key, f"unknown key '{key}' in [{self.name}]"
+                                      f"{closest(key, valid)}")
+
+    # -- typed values ---------------------------------------------------------------------
+    def _raw(self, key, required, default):
+        if key not in self.data:
+            if required:
+                raise self.error(key, f"missing required key '{key}' in [{self.name}]")
+            return None if default is None else default
+        self.used.add(key)
+        return self.data[key]
+
+    def string(self, key: str, *, required: bool = False, default: str | None = None,
+               choices=None) -> str | None:
+        value = self._raw(key, required, default)
+        if value is None:
+            return None
+        if not isinstance(value, str):
+            raise self.error(key, f"'{key}' must be a string, got {type(value).__name__} "
+                                  f"{value!r}")
+        if choices is not None and value not in choices:
+            raise self.error(key, f"'{key}' must be one of {', '.join(map(repr, choices))}, "
+                                  f"got {value!r}{closest(value, choices)}")
+        return value
+
+    def number(self, key: str, *, required: bool = False, default: float | None = None,
+               dimension: str = "", positive: bool = False, nonnegative: bool = False) -> float | None:
+        """A finite number converted to SI; ``dimension`` names the physical quantity
+        ('length', 'area', 'mass', 'inertia', 'force', 'speed', 'angle', ...)."""
+        value = self._raw(key, required, default)
+        if value is None:
+            return None
+        if key not in self.data:
+            return float(value)              # default, already SI
+        value = self.convert(key, value, dimension)
+        if positive and not value > 0.0:
+            raise self.error(key, f"'{key}' must be > 0, got {self.data[key]!r}")
+        if nonnegative and not value >= 0.0:
+            raise self.error(key, f"'{key}' must be >= 0, got {self.data[key]!r}")
+        return value
+
+    def convert(self, key: str, value, dimension: str) -> float:
+        if isinstance(value, str):
+            if dimension not in _PARSE_DIMENSION:
+                raise self.error(key, f"'{key}' must be a number, got the string {value!r}")
+            try:
+                return parse_quantity(value, _PARSE_DIMENSION[dimension], what=f"'{key}'")
+            except InputError as exc:
+                raise self.error(key, exc.reason) from None
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise self.error(key, f"'{key}' must be a number, got {type(value).__name__} "
+                                  f"{value!r}")
+        value = float(value)
+        if not math.isfinite(value):
+            raise self.error(key, f"'{key}' must be a finite number, got {value!r}")
+        if self.units == "US":
+            value *= US_FACTORS.get(dimension, 1.0)
+        return value
+
+    def pair(self, key: str, *, dimension: str = "", default=None) -> tuple[float, float] | None:
+        value = self._raw(key, False, None)
+        if value is None:
+            return default
+        if not isinstance(value, list) or len(value) != 2:
+            raise self.error(key, f"'{key}' must be a list of two numbers [lower, upper], "
+                                  f"got {value!r}")
+        lo, hi = (self.convert(key, v, dimension) for v in value)
+        if not lo < hi:
+            raise self.error(key, f"'{key}' lower limit must be below the upper limit, "
+                                  f"got {value!r}")
+        return lo, hi

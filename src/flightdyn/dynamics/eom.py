@@ -1,0 +1,220 @@
+"""Nonlinear 6-DOF equations of motion in body axes, spec section 2, as numba kernels.
+
+One time derivative is composed of stages, each a small function:
+
+    air data -> aerodynamic coefficients -> forces and moments -> accelerations
+    (solving the implicit flow-angle-rate terms exactly) -> kinematics and navigation
+
+All kernels are complex-step safe (no abs, no atan2 on complex values, branches on the real
+part), so :mod:`flightdyn.linear` can differentiate them exactly.
+
+Parameters travel as one float64 array ``P`` (layout below, built by
+:func:`flightdyn.dynamics.params.pack`); the aerodynamic model's data start at ``P_AERO``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+from .._jit import kernel
+from ..aero.kernels import aero_coefficients
+from ..atmosphere import RHO0, isa
+
+# Packed parameter layout.
+(P_MASS, P_IXX, P_IYY, P_IZZ, P_IXZ, P_S, P_B, P_CBAR, P_G, P_TMAX, P_RHO_EXP, P_V_EXP,
+ P_VREF_T, P_HENG, P_XA, P_YA, P_ZA, P_XNB, P_YNB, P_ZNB, P_AERO_KIND) = range(21)
+P_AERO = 24
+
+# Extra quantities returned by :func:`dynamics` besides the state derivative.
+(A_VT, A_ALPHA, A_BETA, A_QBAR, A_ALPHADOT, A_BETADOT, A_VTDOT, A_FX, A_FY, A_FZ,
+ A_MACH, A_RHO, A_THRUST) = range(13)
+N_AUX = 13
+
+
+@kernel
+def safe_atan2(y, x):
+    """atan2 for real values; for complex (complex-step) values, atan(y/x) shifted by the
+    real-valued quadrant, which has the same derivative."""
+    base = np.arctan2(y.real, x.real)
+    return base + (np.arctan(y / x) - np.arctan(y.real / x.real))
+
+
+@kernel
+def air_angles(u, v, w):
+    """(Vt, alpha, beta) from body velocities, inverse of (1)-(3)."""
+    vt = np.sqrt(u * u + v * v + w * w)
+    return vt, safe_atan2(w, u), np.arcsin(v / vt)
+
+
+@kernel
+def inertia_constants(ixx, iyy, izz, ixz):
+    """c1..c9 of (13)-(21), with the corrected c8 (spec section 2)."""
+    gam = ixx * izz - ixz * ixz
+    c1 = ((iyy - izz) * izz - ixz * ixz) / gam
+    c2 = (ixx - iyy + izz) * ixz / gam
+    c3 = izz / gam
+    c4 = ixz / gam
+    c5 = (izz - ixx) / iyy
+    c6 = ixz / iyy
+    c7 = 1.0 / iyy
+    c8 = ((ixx - iyy) * ixx + ixz * ixz) / gam       # Correction: the document has -Ixz^2
+    c9 = ixx / gam
+    return c1, c2, c3, c4, c5, c6, c7, c8, c9
+
+
+@kernel
+def rotational_accelerations(P, p, q, r, l_moment, m_moment, n_moment):
+    """(10)-(12), corrected form (spec section 2); moments in N m, body axes."""
+    c1, c2, c3, c4, c5, c6, c7, c8, c9 = inertia_constants(P[P_IXX], P[P_IYY], P[P_IZZ],
+                                                             P[P_IXZ])
+    h = P[P_HENG]
+    pdot = (c1 * r + c2 * p + c4 * h) * q + c3 * l_moment + c4 * n_moment
+    qdot = (c5 * p - c7 * h) * r - c6 * (p * p - r * r) + c7 * m_moment
+    rdot = (c8 * p - c2 * r + c9 * h) * q + c4 * l_moment + c9 * n_moment
+    return pdot, qdot, rdot
+
+
+@kernel
+def wind_to_body(cd, cy, cl, alpha, beta):
+    """Wind-axis drag, side force, lift coefficients -> body Cx, Cy, Cz (spec section 2)."""
+    ca, sa, cb, sb = np.cos(alpha), np.sin(alpha), np.cos(beta), np.sin(beta)
+    cx = -cd * ca * cb - cy * ca * sb + cl * sa
+    cyb = -cd * sb + cy * cb
+    cz = -cd * sa * cb - cy * sa * sb - cl * ca
+    return cx, cyb, cz
+
+
+@kernel
+def stability_to_body(cx, cz, alpha):
+    """Rotate an x-z pair from stability axes (current alpha) to body axes."""
+    ca, sa = np.cos(alpha), np.sin(alpha)
+    return cx * ca - cz * sa, cx * sa + cz * ca
+
+
+@kernel
+def body_coefficients(K, o, alpha, beta, c):
+    """The six coefficients of an aero model's declared frames -> body axes.
+    ``K[o]`` = force-axes code (0 wind, 1 body), ``K[o+1]`` = moment-axes code."""
+    cx, cy, cz = c[0], c[1], c[2]
+    if K[o] == 0.0:
+        cx, cy, cz = wind_to_body(c[0], c[1], c[2], alpha, beta)
+    cl, cm, cn = c[3], c[4], c[5]
+    if K[o + 1] == 2.0:
+        cl, cn = stability_to_body(c[3], c[5], alpha)
+    return cx, cy, cz, cl, cm, cn
+
+
+@kernel
+def thrust(P, rho, vt, throttle):
+    """T = T_max dT (rho/rho0)^n_rho (Vt/V_ref)^n_V along +x body."""
+    t = P[P_TMAX] * throttle
+    if P[P_RHO_EXP] != 0.0:
+        t = t * (rho / RHO0) ** P[P_RHO_EXP]
+    if P[P_V_EXP] != 0.0:
+        t = t * (vt / P[P_VREF_T]) ** P[P_V_EXP]
+    return t
+
+
+@kernel
+def flight_condition(x, P):
+    """Stage 1: air data from (1)-(3) inverted, and the atmosphere:
+    (Vt, alpha, beta, rho, qbar, Mach)."""
+    vt, alpha, beta = air_angles(x[0], x[1], x[2])
+    temp, press, rho, a_sound = isa(x[11])
+    return vt, alpha, beta, rho, 0.5 * rho * vt * vt, vt / a_sound
+
+
+@kernel
+def dynamics(x, ctrl, P, xdot, aux):
+    """Write dx/dt into ``xdot`` and the air data, flow-angle rates and specific forces
+    into ``aux`` (indices ``A_*``).  x = [u v w p q r phi theta psi x_E y_E h]."""
+    vt, alpha, beta, rho, qbar, mach = flight_condition(x, P)
+    # Stage 2: aerodynamic coefficients from the model's kernel, rotated to body axes.
+    kind = int(P[P_AERO_KIND])
+    c0, c_ad, c_bd = aero_coefficients(kind, P, P_AERO, alpha, beta, vt, x[3], x[4], x[5],
+                                       ctrl[0], ctrl[1], ctrl[2], P[P_B], P[P_CBAR], rho, mach)
+    if kind != 0:
+        c0 = body_coefficients(P, P_AERO, alpha, beta, c0)
+        c_ad = body_coefficients(P, P_AERO, alpha, beta, c_ad)
+        c_bd = body_coefficients(P, P_AERO, alpha, beta, c_bd)
+    dynamics_with(x, ctrl, P, c0, c_ad, c_bd, xdot, aux)
+
+
+@kernel
+def dynamics_with(x, ctrl, P, c0, c_ad, c_bd, xdot, aux):
+    """Stages 3-6 given the body-axis coefficients (value, d/d alphadot_hat,
+    d/d betadot_hat): the entry point for aerodynamic models evaluated outside numba."""
+    u, v, w, p, q, r = x[0], x[1], x[2], x[3], x[4], x[5]
+    phi, theta, psi = x[6], x[7], x[8]
+    m, s, b, cbar, g = P[P_MASS], P[P_S], P[P_B], P[P_CBAR], P[P_G]
+    vt, alpha, beta, rho, qbar, mach = flight_condition(x, P)
+    # Stage 3: forces (aero + thrust) per unit mass, per unit of alphadot and betadot.
+    tx = thrust(P, rho, vt, ctrl[3])
+    ka = qbar * s / m * cbar / (2.0 * vt)     # alphadot_hat = alphadot * cbar / (2 Vt)
+    kb = qbar * s / m * b / (2.0 * vt)
+    fx0 = (qbar * s * c0[0] + tx) / m
+    fy0 = qbar * s * c0[1] / m
+    fz0 = qbar * s * c0[2] / m
+    # Stage 4: translational accelerations (4)-(6), affine in alphadot and betadot.
+    sth, cth, sph, cph = np.sin(theta), np.cos(theta), np.sin(phi), np.cos(phi)
+    ud0 = r * v - q * w - g * sth + fx0
+    vd0 = p * w - r * u + g * cth * sph + fy0
+    wd0 = q * u - p * v + g * cth * cph + fz0
+    # alphadot = A . (udot, vdot, wdot), betadot = B . (udot, vdot, wdot), from (7)-(9).
+    if vt.real == 0.0:               # at rest: no air data, no flow-angle rates
+        ka, kb, vt = 0.0 * ka, 0.0 * kb, 1.0 + 0.0 * vt
+    uw2 = u * u + w * w
+    ax_, az_ = -w / uw2, u / uw2
+    den = vt * vt * np.sqrt(uw2)
+    bx_, by_, bz_ = -v * u / den, (vt * vt - v * v) / den, -v * w / den
+    a0 = ax_ * ud0 + az_ * wd0
+    b0 = bx_ * ud0 + by_ * vd0 + bz_ * wd0
+    aa = ka * (ax_ * c_ad[0] + az_ * c_ad[2])
+    ab = kb * (ax_ * c_bd[0] + az_ * c_bd[2])
+    ba = ka * (bx_ * c_ad[0] + by_ * c_ad[1] + bz_ * c_ad[2])
+    bb = kb * (bx_ * c_bd[0] + by_ * c_bd[1] + bz_ * c_bd[2])
+    # (1 - aa) ad - ab bd = a0 ;  -ba ad + (1 - bb) bd = b0   (exact, not lagged)
+    det = (1.0 - aa) * (1.0 - bb) - ab * ba
+    alphadot = (a0 * (1.0 - bb) + ab * b0) / det
+    betadot = ((1.0 - aa) * b0 + ba * a0) / det
+    fx = fx0 + ka * c_ad[0] * alphadot + kb * c_bd[0] * betadot
+    fy = fy0 + ka * c_ad[1] * alphadot + kb * c_bd[1] * betadot
+    fz = fz0 + ka * c_ad[2] * alphadot + kb * c_bd[2] * betadot
+    udot = ud0 + fx - fx0
+    vdot = vd0 + fy - fy0
+    wdot = wd0 + fz - fz0
+    # Stage 5: moments and rotational accelerations, corrected (10)-(12).
+    ad_hat = alphadot * cbar / (2.0 * vt)
+    bd_hat = betadot * b / (2.0 * vt)
+    qs = qbar * s
+    l_mom = qs * b * (c0[3] + c_ad[3] * ad_hat + c_bd[3] * bd_hat)
+    m_mom = qs * cbar * (c0[4] + c_ad[4] * ad_hat + c_bd[4] * bd_hat)
+    n_mom = qs * b * (c0[5] + c_ad[5] * ad_hat + c_bd[5] * bd_hat)
+    pdot, qdot, rdot = rotational_accelerations(P, p, q, r, l_mom, m_mom, n_mom)
+    # Stage 6: attitude kinematics (22)-(24) and navigation (25)-(27), hdot = -z_E dot.
+    tth = sth / cth
+    phidot = p + tth * (q * sph + r * cph)
+    thetadot = q * cph - r * sph
+    psidot = (q * sph + r * cph) / cth
+    sps, cps = np.sin(psi), np.cos(psi)
+    xdot[0], xdot[1], xdot[2] = udot, vdot, wdot
+    xdot[3], xdot[4], xdot[5] = pdot, qdot, rdot
+    xdot[6], xdot[7], xdot[8] = phidot, thetadot, psidot
+    xdot[9] = (u * cps * cth + v * (cps * sth * sph - sps * cph)
+               + w * (cps * sth * cph + sps * sph))
+    xdot[10] = (u * sps * cth + v * (sps * sth * sph + cps * cph)
+                + w * (sps * sth * cph - cps * sph))
+    xdot[11] = u * sth - v * cth * sph - w * cth * cph
+    aux[A_VT], aux[A_ALPHA], aux[A_BETA], aux[A_QBAR] = vt, alpha, beta, qbar
+    aux[A_ALPHADOT], aux[A_BETADOT] = alphadot, betadot
+    aux[A_VTDOT] = (u * udot + v * vdot + w * wdot) / vt
+    aux[A_FX], aux[A_FY], aux[A_FZ] = fx, fy, fz
+    aux[A_MACH], aux[A_RHO], aux[A_THRUST] = mach, rho, tx
+
+
+@kernel
+def rhs(x, ctrl, P, xdot):
+    """dx/dt only (allocates a small scratch array for the auxiliary outputs)."""
+    aux = np.empty(N_AUX, dtype=xdot.dtype)
+    dynamics(x, ctrl, P, xdot, aux)

@@ -1,0 +1,29 @@
+"""Pack an :class:`~flightdyn.aircraft.Aircraft` into the flat float64 array the kernels read."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..atmosphere import G0
+from . import eom
+
+
+def pack(aircraft, *, gravity: float = G0) -> np.ndarray:
+    """Kernel parameters of an aircraft (layout: the ``P_*`` indices of :mod:`.eom`)."""
+    aero = aircraft.aero
+    if aero.kernel_kind < 0:
+        raise ValueError(f"{aero.describe()} has no numba kernel; use the Python path")
+    k = aero.kernel_params()
+    P = np.zeros(eom.P_AERO + len(k))
+    m, g, pr, s = aircraft.mass, aircraft.geometry, aircraft.propulsion, aircraft.sensors
+    P[eom.P_MASS], P[eom.P_IXX], P[eom.P_IYY], P[eom.P_IZZ], P[eom.P_IXZ] = (
+        m.mass, m.ixx, m.iyy, m.izz, m.ixz)
+    P[eom.P_S], P[eom.P_B], P[eom.P_CBAR], P[eom.P_G] = g.s, g.b, g.cbar, gravity
+    P[eom.P_TMAX], P[eom.P_RHO_EXP], P[eom.P_V_EXP] = (
+        pr.max_thrust, pr.density_exponent, pr.speed_exponent)
+    P[eom.P_VREF_T], P[eom.P_HENG] = pr.reference_speed, pr.h_eng
+    P[eom.P_XA:eom.P_ZA + 1] = s.accelerometer
+    P[eom.P_XNB:eom.P_ZNB + 1] = s.nose_boom
+    P[eom.P_AERO_KIND] = aero.kernel_kind
+    P[eom.P_AERO:] = k
+    return P

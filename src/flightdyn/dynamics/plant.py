@@ -1,0 +1,70 @@
+"""An aircraft's equations of motion bound to its parameters: the one object trim,
+simulation and linearization evaluate."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..atmosphere import G0
+from . import eom
+from .params import pack
+from .state import N_STATE
+
+
+class Plant:
+    """Evaluates dx/dt (and the auxiliary outputs ``eom.A_*``) for one aircraft.
+
+    Kernel aero models run entirely in numba and accept complex states (complex step);
+    Python-evaluated models (``kernel_kind < 0``) compute their coefficients in Python and
+    hand them to :func:`eom.dynamics_with`.
+    """
+
+    def __init__(self, aircraft, *, gravity: float = G0):
+        self.aircraft = aircraft
+        self.gravity = gravity
+        self.in_kernel = aircraft.aero.kernel_kind >= 0
+        self.P = pack(aircraft, gravity=gravity) if self.in_kernel else _pack_mass_only(
+            aircraft, gravity)
+
+    @property
+    def complex_step(self) -> bool:
+        """Whether exact complex-step derivatives are available."""
+        return self.in_kernel
+
+    def evaluate(self, x, ctrl):
+        x = np.asarray(x)
+        dtype = np.result_type(x.dtype, np.asarray(ctrl).dtype, float)
+        xdot = np.empty(N_STATE, dtype=dtype)
+        aux = np.empty(eom.N_AUX, dtype=dtype)
+        x = x.astype(dtype, copy=False)
+        ctrl = np.asarray(ctrl, dtype=dtype)
+        if self.in_kernel:
+            eom.dynamics(x, ctrl, self.P, xdot, aux)
+        else:
+            c0, c_ad, c_bd = self.body_coefficients(x, ctrl)
+            eom.dynamics_with(x, ctrl, self.P, c0, c_ad, c_bd, xdot, aux)
+        return xdot, aux
+
+    def body_coefficients(self, x, ctrl):
+        """Python path: the model's coefficients at state x, rotated to body axes."""
+        ac = self.aircraft
+        vt, alpha, beta, rho, qbar, mach = eom.flight_condition(x, self.P)
+        c = ac.aero.evaluate(alpha=alpha, beta=beta, vt=vt, p=x[3], q=x[4], r=x[5],
+                             controls=ctrl, rho=rho, mach=mach, b=ac.geometry.b,
+                             cbar=ac.geometry.cbar)
+        codes = np.array([_code(ac.aero.force_axes), _code(ac.aero.moment_axes)])
+        return tuple(eom.body_coefficients(codes, 0, alpha, beta, tuple(v))
+                     for v in (c.value, c.d_alphadot_hat, c.d_betadot_hat))
+
+    def rhs(self, x, ctrl):
+        return self.evaluate(x, ctrl)[0]
+
+
+def _code(axes):
+    from ..aero.base import AXES_CODES
+    return float(AXES_CODES[axes])
+
+
+def _pack_mass_only(aircraft, gravity):
+    from ..aero.base import NoAero
+    return pack(aircraft.with_changes(aero=NoAero()), gravity=gravity)

@@ -1,0 +1,36 @@
+"""State and control layout of the nonlinear equations (spec section 2).
+
+The integrated state is the body-velocity form, which stays regular at Vt -> 0 and
+|alpha| -> 90 deg; the air-data view (Vt, alpha, beta) is derived from it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+STATE_NAMES = ("u", "v", "w", "p", "q", "r", "phi", "theta", "psi", "x_e", "y_e", "h")
+STATE_UNITS = ("m/s", "m/s", "m/s", "rad/s", "rad/s", "rad/s", "rad", "rad", "rad",
+               "m", "m", "m")
+U, V, W, P, Q, R, PHI, THETA, PSI, XE, YE, H = range(12)
+N_STATE = 12
+
+CONTROL_NAMES = ("da", "de", "dr", "dT")
+CONTROL_UNITS = ("rad", "rad", "rad", "1")
+DA, DE, DR, DT = range(4)
+N_CONTROL = 4
+
+
+def state_from_air_data(vt, alpha, beta, p=0.0, q=0.0, r=0.0, phi=0.0, theta=0.0, psi=0.0,
+                        x_e=0.0, y_e=0.0, h=0.0) -> np.ndarray:
+    """State vector from air data, (1)-(3)."""
+    return np.array([vt * np.cos(alpha) * np.cos(beta), vt * np.sin(beta),
+                     vt * np.sin(alpha) * np.cos(beta), p, q, r, phi, theta, psi, x_e, y_e, h],
+                    dtype=float)
+
+
+def air_data(x) -> tuple[float, float, float]:
+    """(Vt, alpha, beta) of a state vector (or of the rows of a 2-D array of states)."""
+    x = np.asarray(x)
+    u, v, w = x[..., U], x[..., V], x[..., W]
+    vt = np.sqrt(u * u + v * v + w * w)
+    return vt, np.arctan2(w, u), np.arcsin(v / vt)

@@ -1,0 +1,289 @@
+"""Trim: straight and level, steady climb or descent, steady coordinated turn.
+
+The trim problem solves the controls and the attitude so that the body accelerations
+(udot, vdot, wdot, pdot, qdot, rdot) vanish, with
+
+* the pitch attitude from the rate-of-climb constraint (Stevens, Lewis & Johnson,
+  *Aircraft Control and Simulation*, 3rd ed., eq. 6.2-5) for the flight-path angle gamma,
+* body rates (p, q, r) = Omega (-sin Theta, sin Phi cos Theta, cos Phi cos Theta) for a
+  turn at rate Omega about the vertical,
+* "coordinated" meaning zero lateral specific force at the CG (the ball centred), which
+  adds the unknown Omega (bank given) or Phi (turn rate given).
+
+Newton iterations use exact complex-step Jacobians of the numba kernel (finite differences
+only for aerodynamic models evaluated in Python) and stop at residuals near machine
+precision; scipy's hybrid Powell method is the fallback from poor starting points.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.optimize import root
+
+from .atmosphere import G0, isa
+from .dynamics import eom
+from .dynamics.plant import Plant
+from .dynamics.state import CONTROL_NAMES, N_STATE
+from .errors import TrimError, InputError
+
+RESIDUAL_NAMES = ("udot", "vdot", "wdot", "pdot", "qdot", "rdot")
+RESIDUAL_UNITS = ("m/s^2", "m/s^2", "m/s^2", "rad/s^2", "rad/s^2", "rad/s^2")
+TOLERANCE = 1e-9        # m/s^2 and rad/s^2: a trim is reported only below this
+
+
+@dataclass(frozen=True)
+class Condition:
+    """What to trim for.  ``speed`` (true airspeed, m/s), ``altitude`` (m), ``gamma``
+    (flight-path angle, rad; solved for a glider), and for a turn either ``bank`` (rad)
+    or ``turn_rate`` (rad/s, positive to the right)."""
+
+    speed: float
+    altitude: float = 0.0
+    gamma: float | None = None
+    bank: float | None = None
+    turn_rate: float | None = None
+    heading: float = 0.0
+
+    def __post_init__(self):
+        if not (self.speed > 0.0 and math.isfinite(self.speed)):
+            raise InputError(f"trim speed must be a positive number, got {self.speed!r}")
+        if not -500.0 <= self.altitude <= 20000.0:
+            raise InputError(f"altitude {self.altitude!r} m is outside the modelled "
+                             "atmosphere (-500 m to 20 km)")
+        if self.bank is not None and self.turn_rate is not None:
+            raise InputError("give a bank angle or a turn rate, not both")
+        if self.bank is not None and not abs(self.bank) < math.radians(80.0):
+            raise InputError(f"bank angle must be within +-80 deg, got "
+                             f"{math.degrees(self.bank):.6g} deg")
+        if self.gamma is not None and not abs(self.gamma) < math.radians(60.0):
+            raise InputError(f"flight-path angle must be within +-60 deg, got "
+                             f"{math.degrees(self.gamma):.6g} deg")
+
+    @property
+    def kind(self) -> str:
+        if self.bank is not None or self.turn_rate is not None:
+            return "turn"
+        return "climb" if self.gamma else "level"
+
+
+@dataclass(frozen=True)
+class TrimPoint:
+    """A trimmed flight condition: state (``STATE_NAMES`` order), controls
+    ([da, de, dr, dT]), and the residual body accelerations."""
+
+    aircraft: object
+    condition: Condition
+    state: np.ndarray
+    controls: np.ndarray
+    residual: np.ndarray
+    gravity: float = G0
+    iterations: int = 0
+    details: dict = field(default_factory=dict)
+
+    @property
+    def vt(self) -> float:
+        return float(np.linalg.norm(self.state[:3]))
+
+    @property
+    def alpha(self) -> float:
+        return float(math.atan2(self.state[2], self.state[0]))
+
+    @property
+    def beta(self) -> float:
+        return float(math.asin(self.state[1] / self.vt))
+
+    def as_dict(self) -> dict:
+        """The stable JSON form documented in docs/cli.md (SI units, radians)."""
+        from .dynamics.state import STATE_NAMES, STATE_UNITS
+        return {
+            "aircraft": self.aircraft.name,
+            "condition": {"kind": self.condition.kind, "speed": self.condition.speed,
+                          "altitude": self.condition.altitude, **{
+                              k: getattr(self.condition, k) for k in ("gamma", "bank",
+                                                                      "turn_rate")}},
+            "state": dict(zip(STATE_NAMES, map(float, self.state))),
+            "state_units": dict(zip(STATE_NAMES, STATE_UNITS)),
+            "controls": dict(zip(CONTROL_NAMES, map(float, self.controls))),
+            "residual": dict(zip(RESIDUAL_NAMES, map(float, self.residual))),
+            "residual_units": dict(zip(RESIDUAL_NAMES, RESIDUAL_UNITS)),
+            **{k: float(v) for k, v in self.details.items()},
+            "iterations": self.iterations,
+        }
+
+
+def pitch_for_gamma(alpha, beta, phi, gamma):
+    """Theta giving flight-path angle gamma (Stevens & Lewis eq. 6.2-5); complex-safe."""
+    a = np.cos(alpha) * np.cos(beta)
+    b = np.sin(phi) * np.sin(beta) + np.cos(phi) * np.sin(alpha) * np.cos(beta)
+    sg = np.sin(gamma)
+    return np.arctan((a * b + sg * np.sqrt(a * a - sg * sg + b * b)) / (a * a - sg * sg))
+
+
+class _Problem:
+    """Unknowns z = [alpha, beta, da, de, dr, dT or gamma, (Omega or Phi)]."""
+
+    def __init__(self, plant: Plant, cond: Condition):
+        self.plant, self.cond = plant, cond
+        self.powered = plant.aircraft.propulsion.has_throttle
+        if not self.powered and cond.gamma is not None:
+            raise TrimError(f"{plant.aircraft.name} has no propulsion: its glide angle is "
+                            "the result of the trim, do not give a flight-path angle")
+        self.turn = cond.kind == "turn"
+        self.n = 7 if self.turn else 6
+
+    def build(self, z):
+        cond = self.cond
+        alpha, beta = z[0], z[1]
+        gamma = (cond.gamma or 0.0) if self.powered else z[5]
+        throttle = z[5] if self.powered else 0.0 * z[5]
+        if not self.turn:
+            omega, phi = 0.0 * z[0], 0.0 * z[0]
+        elif cond.bank is not None:
+            omega, phi = z[6], cond.bank + 0.0 * z[6]
+        else:
+            omega, phi = cond.turn_rate + 0.0 * z[6], z[6]
+        theta = pitch_for_gamma(alpha, beta, phi, gamma)
+        vt = cond.speed
+        x = np.array([vt * np.cos(alpha) * np.cos(beta), vt * np.sin(beta),
+                      vt * np.sin(alpha) * np.cos(beta),
+                      -omega * np.sin(theta), omega * np.sin(phi) * np.cos(theta),
+                      omega * np.cos(phi) * np.cos(theta),
+                      phi, theta, cond.heading + 0.0 * theta, 0.0 * theta, 0.0 * theta,
+                      cond.altitude + 0.0 * theta])
+        ctrl = np.array([z[2], z[3], z[4], throttle])
+        return x, ctrl, gamma, omega
+
+    def residual(self, z):
+        x, ctrl, _, _ = self.build(z)
+        xdot, aux = self.plant.evaluate(x, ctrl)
+        res = xdot[:6]
+        if self.turn:
+            res = np.append(res, aux[eom.A_FY])     # coordinated: no lateral specific force
+        return res
+
+    def jacobian(self, z):
+        n = self.n
+        J = np.empty((n, n))
+        if self.plant.complex_step:
+            h = 1e-30
+            for j in range(n):
+                zc = z.astype(complex)
+                zc[j] += 1j * h
+                J[:, j] = self.residual(zc).imag / h
+        else:
+            for j in range(n):
+                step = 1e-6 * max(1.0, abs(z[j]))
+                zp, zm = z.copy(), z.copy()
+                zp[j] += step
+                zm[j] -= step
+                J[:, j] = (self.residual(zp) - self.residual(zm)) / (2 * step)
+        return J
+
+    def guess(self):
+        cond = self.cond
+        z = np.zeros(self.n)
+        z[0] = math.radians(3.0)
+        z[5] = 0.5 if self.powered else math.radians(-3.0)
+        if self.turn:
+            if cond.bank is not None:
+                z[6] = G0 * math.tan(cond.bank) / cond.speed
+            else:
+                z[6] = math.atan(cond.turn_rate * cond.speed / G0)
+        return z
+
+
+def _newton(problem: _Problem, z, max_iter=30):
+    r = problem.residual(z)
+    for it in range(max_iter):
+        if np.max(np.abs(r)) < 1e-13:
+            return z, r, it
+        J = problem.jacobian(z)
+        try:
+            dz = np.linalg.solve(J, -r)
+        except np.linalg.LinAlgError:
+            return z, r, it
+        # damp steps that would move angles by more than ~10 deg at once
+        big = np.max(np.abs(dz[:5]))
+        if big > 0.2:
+            dz *= 0.2 / big
+        z_new = z + dz
+        r_new = problem.residual(z_new)
+        if not np.all(np.isfinite(r_new)):
+            return z, r, it
+        z, r = z_new, r_new
+    return z, r, max_iter
+
+
+def trim(aircraft, condition: Condition, *, gravity: float = G0) -> TrimPoint:
+    """Trim ``aircraft`` at ``condition``; raises :class:`TrimError` with the reason when no
+    trim exists inside the control limits."""
+    plant = Plant(aircraft, gravity=gravity)
+    problem = _Problem(plant, condition)
+    z, r, iters = _newton(problem, problem.guess())
+    if not np.max(np.abs(r)) < TOLERANCE:
+        sol = root(problem.residual, problem.guess(), method="hybr", options={"xtol": 1e-14})
+        z, r, more = _newton(problem, sol.x)
+        iters += sol.nfev + more
+    x, ctrl, gamma, omega = problem.build(z)
+    worst = float(np.max(np.abs(r)))
+    rho = isa(condition.altitude)[2]
+    qbar = 0.5 * rho * condition.speed**2
+    cl_req = aircraft.mass.mass * gravity / (qbar * aircraft.geometry.s)
+    if not worst < TOLERANCE or not np.all(np.isfinite(z)):
+        raise TrimError(f"no trim found for {aircraft.name} at {_describe(condition)}: "
+                        f"largest residual acceleration {worst:.3g} (needs < {TOLERANCE:g}); "
+                        f"the flight needs a lift coefficient near W/(qbar S) = {cl_req:.4g}")
+    _check_limits(aircraft, ctrl, z, condition, cl_req)
+    xdot, aux = plant.evaluate(x, ctrl)
+    details = {"alpha": float(z[0]), "beta": float(z[1]), "gamma": float(gamma),
+               "theta": float(x[7]), "phi": float(x[6]), "turn_rate": float(omega),
+               "qbar": float(aux[eom.A_QBAR]), "mach": float(aux[eom.A_MACH]),
+               "thrust": float(aux[eom.A_THRUST]), "load_factor": float(-aux[eom.A_FZ] / G0),
+               "CL_required_level": cl_req}
+    return TrimPoint(aircraft, condition, np.real(x).astype(float), np.real(ctrl).astype(float),
+                     np.real(r).astype(float), gravity, iters, details)
+
+
+def _describe(c: Condition) -> str:
+    s = f"Vt = {c.speed:.6g} m/s, h = {c.altitude:.6g} m"
+    if c.gamma:
+        s += f", gamma = {math.degrees(c.gamma):.4g} deg"
+    if c.bank is not None:
+        s += f", bank = {math.degrees(c.bank):.4g} deg"
+    if c.turn_rate is not None:
+        s += f", turn rate = {math.degrees(c.turn_rate):.4g} deg/s"
+    return s
+
+
+_SURFACE = {"da": ("aileron", "Cl"), "de": ("elevator", "Cm"), "dr": ("rudder", "Cn")}
+
+
+def _check_limits(aircraft, ctrl, z, condition, cl_req):
+    lim = aircraft.limits
+    for i, name in enumerate(CONTROL_NAMES):
+        if i == 3 and not aircraft.propulsion.has_throttle:
+            continue
+        value = float(np.real(ctrl[i]))
+        lo, hi = lim.lower[i], lim.upper[i]
+        if lo - 1e-12 <= value <= hi + 1e-12:
+            continue
+        if name == "dT":
+            raise TrimError(
+                f"no trim for {aircraft.name} at {_describe(condition)} inside the control "
+                f"limits: it needs throttle dT = {value:.4g}, outside [{lo:g}, {hi:g}] "
+                f"(thrust required {value * aircraft.propulsion.max_thrust:.6g} N of "
+                f"{aircraft.propulsion.max_thrust:.6g} N available)")
+        surface, coef = _SURFACE[name]
+        required = ""
+        getter = getattr(aircraft.aero, "get", None)
+        if getter is not None and getter(f"{coef}_{name}") != 0.0:
+            required = (f"; the {coef} the {surface} must supply is {coef}_{name}*{name} = "
+                        f"{getter(f'{coef}_{name}') * value:.4g}")
+        raise TrimError(
+            f"no trim for {aircraft.name} at {_describe(condition)} inside the control limits: "
+            f"it needs {surface} {name} = {math.degrees(value):.4g} deg, beyond its limit "
+            f"[{math.degrees(lo):.4g}, {math.degrees(hi):.4g}] deg{required} "
+            f"(alpha {math.degrees(float(np.real(z[0]))):.3g} deg, CL required {cl_req:.4g})")

@@ -108,8 +108,15 @@ def _control_history(start_controls, inputs, times, limits):
 
 def simulate(aircraft, start, inputs: Sequence = (), duration: float = 10.0, *,
              integrator: RK4 | Adaptive = RK4(), save_every: int = 1, gravity: float | None = None,
+             atmosphere: str = "isa",
              progress: Callable[[float], None] | None = None) -> TimeHistory:
-    """Integrate the nonlinear equations from ``start`` for ``duration`` seconds."""
+    """Integrate the nonlinear equations from ``start`` for ``duration`` seconds.
+
+    ``atmosphere`` is ``"isa"`` (density and speed of sound at the current altitude) or
+    ``"frozen"`` (the ISA values at the starting altitude throughout: a uniform atmosphere,
+    where steady climbs are exact equilibria).  ``progress(fraction)`` is called as the run
+    advances.
+    """
     if isinstance(start, TrimPoint):
         x0, c0 = start.state.copy(), start.controls.copy()
         gravity = start.gravity if gravity is None else gravity
@@ -126,7 +133,10 @@ def simulate(aircraft, start, inputs: Sequence = (), duration: float = 10.0, *,
         raise InputError(f"--save-every must be a positive integer, got {save_every!r}")
     if not np.all(np.isfinite(x0)) or np.linalg.norm(x0[:3]) <= 0.0 and aircraft.aero.kernel_kind != 0:
         raise InputError("the initial state needs a finite, nonzero airspeed")
-    plant = Plant(aircraft, gravity=gravity)
+    if atmosphere not in ("isa", "frozen"):
+        raise InputError(f"atmosphere must be 'isa' or 'frozen', got {atmosphere!r}")
+    plant = Plant(aircraft, gravity=gravity,
+                  frozen_altitude=float(x0[11]) if atmosphere == "frozen" else None)
     if isinstance(integrator, RK4):
         times, states, controls, status, n_sat = _run_rk4(plant, x0, c0, inputs, duration,
                                                           integrator.dt, int(save_every), progress)
@@ -142,7 +152,7 @@ def simulate(aircraft, start, inputs: Sequence = (), duration: float = 10.0, *,
         message = f"stopped at t = {times[-1]:.6g} s: the state became NaN or infinite"
     meta = {"aircraft": aircraft.name, "start": origin, "duration": float(duration),
             "integrator": type(integrator).__name__, **_integrator_meta(integrator),
-            "save_every": int(save_every), "gravity": gravity,
+            "save_every": int(save_every), "gravity": gravity, "atmosphere": atmosphere,
             "inputs": [repr(s) for s in inputs], "saturated_samples": n_sat,
             "channels": {n: {"unit": u, **({"description": OUTPUT_DESCRIPTIONS[n]}
                                            if n in OUTPUT_DESCRIPTIONS else {})}
@@ -165,8 +175,11 @@ def _run_rk4(plant, x0, c0, inputs, duration, dt, save_every, progress):
     n = int(round(duration / dt))
     if abs(n * dt - duration) > 1e-9 * max(1.0, duration):
         raise InputError(f"duration {duration} s is not a whole number of steps of dt = {dt} s")
-    half = np.arange(2 * n + 1) * (dt / 2.0)
-    controls_half, n_sat = _control_history(c0, inputs, half, plant.aircraft.limits)
+    # three samples per step: t_k+, t_k + dt/2, t_{k+1}- (see dynamics.integrators)
+    t_k = np.arange(n) * dt
+    eps = 1e-9 * dt
+    stages = np.column_stack([t_k, t_k + 0.5 * dt, t_k + dt - eps]).ravel()
+    controls_rk, n_sat = _control_history(c0, inputs, stages, plant.aircraft.limits)
     n_saved = n // save_every + 1
     states = np.empty((n_saved, N_STATE))
     status = STATUS_OK
@@ -176,7 +189,7 @@ def _run_rk4(plant, x0, c0, inputs, duration, dt, save_every, progress):
         x = x0
         while done < n and status == STATUS_OK:
             m = min(chunk, n - done)
-            status, k, x = rk4_run(x, controls_half[2 * done:2 * (done + m) + 1], plant.P, dt,
+            status, k, x = rk4_run(x, controls_rk[3 * done:3 * (done + m)], plant.P, dt,
                                    m, save_every, states, done)
             done += k
             if progress is not None:
@@ -187,7 +200,7 @@ def _run_rk4(plant, x0, c0, inputs, duration, dt, save_every, progress):
         for k in range(n):
             if k % save_every == 0:
                 states[k // save_every] = x
-            c = controls_half[2 * k: 2 * k + 3]
+            c = controls_rk[3 * k: 3 * k + 3]
             f = plant.rhs
             k1 = f(x, c[0]); k2 = f(x + 0.5 * dt * k1, c[1])
             k3 = f(x + 0.5 * dt * k2, c[1]); k4 = f(x + dt * k3, c[2])
@@ -208,7 +221,9 @@ def _run_rk4(plant, x0, c0, inputs, duration, dt, save_every, progress):
         count = (done - 1) // save_every + 1
         states = np.vstack([states[:count], x])
         idx = np.append(idx[:count], done)
-    return idx * dt, states, controls_half[2 * idx], status, n_sat
+    times = idx * dt
+    controls, _ = _control_history(c0, inputs, times, plant.aircraft.limits)
+    return times, states, controls, status, n_sat
 
 
 def _run_adaptive(plant, x0, c0, inputs, duration, opt: Adaptive, save_every):
@@ -257,6 +272,11 @@ def _outputs(plant, states, controls):
     else:
         for k in range(n):
             xdot[k], aux[k] = plant.evaluate(states[k], controls[k])
+    with np.errstate(invalid="ignore", divide="ignore"):      # air data undefined at rest
+        return _derived(plant, states, controls, xdot, aux)
+
+
+def _derived(plant, states, controls, xdot, aux):
     s = plant.aircraft.sensors
     omega = states[:, 3:6]
     omega_dot = xdot[:, 3:6]

@@ -23,7 +23,8 @@ from ..atmosphere import RHO0, isa
 
 # Packed parameter layout.
 (P_MASS, P_IXX, P_IYY, P_IZZ, P_IXZ, P_S, P_B, P_CBAR, P_G, P_TMAX, P_RHO_EXP, P_V_EXP,
- P_VREF_T, P_HENG, P_XA, P_YA, P_ZA, P_XNB, P_YNB, P_ZNB, P_AERO_KIND) = range(21)
+ P_VREF_T, P_HENG, P_XA, P_YA, P_ZA, P_XNB, P_YNB, P_ZNB, P_AERO_KIND, P_ATMO_FROZEN,
+ P_ATMO_H) = range(23)
 P_AERO = 24
 
 # Extra quantities returned by :func:`dynamics` besides the state derivative.
@@ -37,6 +38,8 @@ def safe_atan2(y, x):
     """atan2 for real values; for complex (complex-step) values, atan(y/x) shifted by the
     real-valued quadrant, which has the same derivative."""
     base = np.arctan2(y.real, x.real)
+    if x.real == 0.0:
+        return base + 0.0 * y
     return base + (np.arctan(y / x) - np.arctan(y.real / x.real))
 
 
@@ -44,6 +47,8 @@ def safe_atan2(y, x):
 def air_angles(u, v, w):
     """(Vt, alpha, beta) from body velocities, inverse of (1)-(3)."""
     vt = np.sqrt(u * u + v * v + w * w)
+    if vt.real == 0.0:                  # at rest: flow angles undefined, taken as zero
+        return vt, 0.0 * vt, 0.0 * vt
     return vt, safe_atan2(w, u), np.arcsin(v / vt)
 
 
@@ -118,10 +123,11 @@ def thrust(P, rho, vt, throttle):
 
 @kernel
 def flight_condition(x, P):
-    """Stage 1: air data from (1)-(3) inverted, and the atmosphere:
-    (Vt, alpha, beta, rho, qbar, Mach)."""
+    """Stage 1: air data from (1)-(3) inverted, and the atmosphere (ISA at the current
+    altitude, or frozen at P[P_ATMO_H]): (Vt, alpha, beta, rho, qbar, Mach)."""
     vt, alpha, beta = air_angles(x[0], x[1], x[2])
-    temp, press, rho, a_sound = isa(x[11])
+    h = x[11] if P[P_ATMO_FROZEN] == 0.0 else P[P_ATMO_H] + 0.0 * x[11]
+    temp, press, rho, a_sound = isa(h)
     return vt, alpha, beta, rho, 0.5 * rho * vt * vt, vt / a_sound
 
 
@@ -151,8 +157,8 @@ def dynamics_with(x, ctrl, P, c0, c_ad, c_bd, xdot, aux):
     vt, alpha, beta, rho, qbar, mach = flight_condition(x, P)
     # Stage 3: forces (aero + thrust) per unit mass, per unit of alphadot and betadot.
     tx = thrust(P, rho, vt, ctrl[3])
-    ka = qbar * s / m * cbar / (2.0 * vt)     # alphadot_hat = alphadot * cbar / (2 Vt)
-    kb = qbar * s / m * b / (2.0 * vt)
+    ka = 0.5 * rho * vt * s / m * cbar / 2.0     # qbar S/m * cbar/(2 Vt): per unit alphadot
+    kb = 0.5 * rho * vt * s / m * b / 2.0
     fx0 = (qbar * s * c0[0] + tx) / m
     fy0 = qbar * s * c0[1] / m
     fz0 = qbar * s * c0[2] / m
@@ -161,23 +167,28 @@ def dynamics_with(x, ctrl, P, c0, c_ad, c_bd, xdot, aux):
     ud0 = r * v - q * w - g * sth + fx0
     vd0 = p * w - r * u + g * cth * sph + fy0
     wd0 = q * u - p * v + g * cth * cph + fz0
-    # alphadot = A . (udot, vdot, wdot), betadot = B . (udot, vdot, wdot), from (7)-(9).
-    if vt.real == 0.0:               # at rest: no air data, no flow-angle rates
-        ka, kb, vt = 0.0 * ka, 0.0 * kb, 1.0 + 0.0 * vt
+    # alphadot = A . (udot, vdot, wdot), betadot = B . (udot, vdot, wdot), from (7)-(9);
+    # the forces are affine in both, so solve the 2x2 system exactly (not lagged).
     uw2 = u * u + w * w
-    ax_, az_ = -w / uw2, u / uw2
-    den = vt * vt * np.sqrt(uw2)
-    bx_, by_, bz_ = -v * u / den, (vt * vt - v * v) / den, -v * w / den
-    a0 = ax_ * ud0 + az_ * wd0
-    b0 = bx_ * ud0 + by_ * vd0 + bz_ * wd0
-    aa = ka * (ax_ * c_ad[0] + az_ * c_ad[2])
-    ab = kb * (ax_ * c_bd[0] + az_ * c_bd[2])
-    ba = ka * (bx_ * c_ad[0] + by_ * c_ad[1] + bz_ * c_ad[2])
-    bb = kb * (bx_ * c_bd[0] + by_ * c_bd[1] + bz_ * c_bd[2])
-    # (1 - aa) ad - ab bd = a0 ;  -ba ad + (1 - bb) bd = b0   (exact, not lagged)
-    det = (1.0 - aa) * (1.0 - bb) - ab * ba
-    alphadot = (a0 * (1.0 - bb) + ab * b0) / det
-    betadot = ((1.0 - aa) * b0 + ba * a0) / det
+    alphadot, betadot = 0.0 * vt, 0.0 * vt
+    if vt.real > 0.0 and uw2.real > 0.0:     # undefined at rest or flying sideways
+        ax_, az_ = -w / uw2, u / uw2
+        den = vt * vt * np.sqrt(uw2)
+        bx_, by_, bz_ = -v * u / den, (vt * vt - v * v) / den, -v * w / den
+        a0 = ax_ * ud0 + az_ * wd0
+        b0 = bx_ * ud0 + by_ * vd0 + bz_ * wd0
+        aa = ka * (ax_ * c_ad[0] + az_ * c_ad[2])
+        ab = kb * (ax_ * c_bd[0] + az_ * c_bd[2])
+        ba = ka * (bx_ * c_ad[0] + by_ * c_ad[1] + bz_ * c_ad[2])
+        bb = kb * (bx_ * c_bd[0] + by_ * c_bd[1] + bz_ * c_bd[2])
+        # (1 - aa) ad - ab bd = a0 ;  -ba ad + (1 - bb) bd = b0
+        det = (1.0 - aa) * (1.0 - bb) - ab * ba
+        alphadot = (a0 * (1.0 - bb) + ab * b0) / det
+        betadot = ((1.0 - aa) * b0 + ba * a0) / det
+        ad_hat = alphadot * cbar / (2.0 * vt)
+        bd_hat = betadot * b / (2.0 * vt)
+    else:
+        ad_hat, bd_hat = 0.0 * vt, 0.0 * vt
     fx = fx0 + ka * c_ad[0] * alphadot + kb * c_bd[0] * betadot
     fy = fy0 + ka * c_ad[1] * alphadot + kb * c_bd[1] * betadot
     fz = fz0 + ka * c_ad[2] * alphadot + kb * c_bd[2] * betadot
@@ -185,8 +196,6 @@ def dynamics_with(x, ctrl, P, c0, c_ad, c_bd, xdot, aux):
     vdot = vd0 + fy - fy0
     wdot = wd0 + fz - fz0
     # Stage 5: moments and rotational accelerations, corrected (10)-(12).
-    ad_hat = alphadot * cbar / (2.0 * vt)
-    bd_hat = betadot * b / (2.0 * vt)
     qs = qbar * s
     l_mom = qs * b * (c0[3] + c_ad[3] * ad_hat + c_bd[3] * bd_hat)
     m_mom = qs * cbar * (c0[4] + c_ad[4] * ad_hat + c_bd[4] * bd_hat)

@@ -1,7 +1,9 @@
-"""Fixed-step RK4 over the nonlinear kernel, with sensor outputs written as it goes.
+"""Fixed-step RK4 over the nonlinear kernel.
 
-The controls are sampled at half steps beforehand (``controls[2k]`` at t_k, ``[2k+1]`` at
-t_k + dt/2), so the loop never calls back into Python.
+The controls are sampled beforehand, three rows per step k (so the loop never calls back
+into Python): ``controls[3k]`` = u(t_k+), ``[3k+1]`` = u(t_k + dt/2), ``[3k+2]`` =
+u(t_{k+1}-), one-sided at the step's ends so that an input jumping on a step boundary
+(steps, doublets) acts over whole steps and RK4 keeps its order.
 """
 
 from __future__ import annotations
@@ -37,9 +39,9 @@ def rk4_step(x, c0, c_half, c1, P, dt, k1, k2, k3, k4, tmp, out):
 
 @kernel
 def rk4_run(x0, controls, P, dt, n_steps, save_every, states_out, step0):
-    """Integrate ``n_steps`` from x0; write every ``save_every``-th state (the first one
-    included) into ``states_out`` starting at row ``step0 // save_every``.
-    Returns (status, steps done, final state)."""
+    """Integrate ``n_steps`` from x0 with ``controls`` (3 rows per step, module docstring);
+    write every ``save_every``-th state (the first one included) into ``states_out``,
+    counting steps from ``step0``.  Returns (status, steps done, final state)."""
     k1 = np.empty(N_STATE)
     k2 = np.empty(N_STATE)
     k3 = np.empty(N_STATE)
@@ -51,7 +53,7 @@ def rk4_run(x0, controls, P, dt, n_steps, save_every, states_out, step0):
         j = step0 + k
         if j % save_every == 0:
             states_out[j // save_every, :] = x
-        c = 2 * k
+        c = 3 * k
         rk4_step(x, controls[c], controls[c + 1], controls[c + 2], P, dt, k1, k2, k3, k4,
                  tmp, nxt)
         x[:] = nxt

@@ -8,8 +8,11 @@ from ..atmosphere import G0
 from . import eom
 
 
-def pack(aircraft, *, gravity: float = G0) -> np.ndarray:
-    """Kernel parameters of an aircraft (layout: the ``P_*`` indices of :mod:`.eom`)."""
+def pack(aircraft, *, gravity: float = G0, frozen_altitude: float | None = None) -> np.ndarray:
+    """Kernel parameters of an aircraft (layout: the ``P_*`` indices of :mod:`.eom`).
+
+    ``frozen_altitude`` (m) evaluates the atmosphere there whatever the aircraft's altitude:
+    a uniform atmosphere, in which a steady climb is a true equilibrium."""
     aero = aircraft.aero
     if aero.kernel_kind < 0:
         raise ValueError(f"{aero.describe()} has no numba kernel; use the Python path")
@@ -25,5 +28,7 @@ def pack(aircraft, *, gravity: float = G0) -> np.ndarray:
     P[eom.P_XA:eom.P_ZA + 1] = s.accelerometer
     P[eom.P_XNB:eom.P_ZNB + 1] = s.nose_boom
     P[eom.P_AERO_KIND] = aero.kernel_kind
+    if frozen_altitude is not None:
+        P[eom.P_ATMO_FROZEN], P[eom.P_ATMO_H] = 1.0, frozen_altitude
     P[eom.P_AERO:] = k
     return P

@@ -16,15 +16,16 @@ class Plant:
 
     Kernel aero models run entirely in numba and accept complex states (complex step);
     Python-evaluated models (``kernel_kind < 0``) compute their coefficients in Python and
-    hand them to :func:`eom.dynamics_with`.
+    hand them to :func:`eom.dynamics_with`.  ``frozen_altitude`` fixes the atmosphere (see
+    :func:`flightdyn.dynamics.params.pack`).
     """
 
-    def __init__(self, aircraft, *, gravity: float = G0):
+    def __init__(self, aircraft, *, gravity: float = G0, frozen_altitude: float | None = None):
         self.aircraft = aircraft
         self.gravity = gravity
         self.in_kernel = aircraft.aero.kernel_kind >= 0
-        self.P = pack(aircraft, gravity=gravity) if self.in_kernel else _pack_mass_only(
-            aircraft, gravity)
+        model = aircraft if self.in_kernel else _without_aero(aircraft)
+        self.P = pack(model, gravity=gravity, frozen_altitude=frozen_altitude)
 
     @property
     def complex_step(self) -> bool:
@@ -65,6 +66,6 @@ def _code(axes):
     return float(AXES_CODES[axes])
 
 
-def _pack_mass_only(aircraft, gravity):
+def _without_aero(aircraft):
     from ..aero.base import NoAero
-    return pack(aircraft.with_changes(aero=NoAero()), gravity=gravity)
+    return aircraft.with_changes(aero=NoAero())

@@ -271,11 +271,14 @@ def _check_limits(aircraft, ctrl, z, condition, cl_req):
         if lo - 1e-12 <= value <= hi + 1e-12:
             continue
         if name == "dT":
+            from .dynamics.params import pack
+            rho = isa(condition.altitude)[2]
+            full = eom.thrust(pack(aircraft), rho, condition.speed, 1.0)
             raise TrimError(
                 f"no trim for {aircraft.name} at {_describe(condition)} inside the control "
                 f"limits: it needs throttle dT = {value:.4g}, outside [{lo:g}, {hi:g}] "
-                f"(thrust required {value * aircraft.propulsion.max_thrust:.6g} N of "
-                f"{aircraft.propulsion.max_thrust:.6g} N available)")
+                f"(thrust required {value * full:.6g} N, {full:.6g} N available at full "
+                f"throttle there)")
         surface, coef = _SURFACE[name]
         required = ""
         getter = getattr(aircraft.aero, "get", None)

@@ -3,7 +3,7 @@
 Kernels are cached to disk (``cache=True``) with the numpy error model (division by zero
 gives inf/nan instead of raising, no per-division checks).  numba invalidates a cached
 function only when its own source file changes, not when a kernel it calls (in another
-module) does; so the cache directory is keyed by a hash of all of flightdyn's sources:
+module) does; so the cache directory is keyed by a hash of the compute core's sources:
 any change to any kernel starts a fresh cache instead of running stale machine code.
 The directory is ``$FLIGHTDYN_CACHE_DIR`` or ``$XDG_CACHE_HOME/flightdyn`` (default
 ``~/.cache/flightdyn``), one subfolder per source hash.
@@ -22,11 +22,30 @@ _PACKAGE = Path(__file__).parent
 
 
 def _source_hash() -> str:
+    """Hash of the compute core (aero/, dynamics/, atmosphere) and of every other module
+    that defines kernels: the code, and the constants, numba compiles."""
     digest = hashlib.sha1()
+    core = ("aero", "dynamics")
     for path in sorted(_PACKAGE.rglob("*.py")):
-        digest.update(path.relative_to(_PACKAGE).as_posix().encode())
-        digest.update(path.read_bytes())
+        text = path.read_bytes()
+        rel = path.relative_to(_PACKAGE)
+        if (b"@kernel" in text or rel.parts[0] in core
+                or rel.name in ("_jit.py", "atmosphere.py")):
+            digest.update(path.relative_to(_PACKAGE).as_posix().encode())
+            digest.update(text)
     return digest.hexdigest()[:16]
+
+
+def _prune(root: Path, keep: Path, max_age_days: float = 14.0) -> None:
+    """Remove kernel caches of other source versions unused for ``max_age_days``."""
+    import shutil
+    import time
+    try:
+        for old in root.glob("kernels-*"):
+            if old != keep and time.time() - old.stat().st_mtime > max_age_days * 86400:
+                shutil.rmtree(old, ignore_errors=True)
+    except OSError:
+        pass
 
 
 def cache_dir() -> Path:
@@ -38,6 +57,7 @@ def cache_dir() -> Path:
 
 CACHE_DIR = cache_dir()
 numba.config.CACHE_DIR = str(CACHE_DIR)
+_prune(CACHE_DIR.parent, CACHE_DIR)
 
 
 def kernel(fn):

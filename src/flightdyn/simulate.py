@@ -12,7 +12,6 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
 from .atmosphere import G0
 from .dynamics import eom
@@ -159,9 +158,13 @@ def simulate(aircraft, start, inputs: Sequence = (), duration: float = 10.0, *,
                          for n, u in zip(OUTPUT_NAMES, OUTPUT_UNITS)},
             "accelerometer": list(aircraft.sensors.accelerometer),
             "nose_boom": list(aircraft.sensors.nose_boom)}
-    return TimeHistory(times, OUTPUT_NAMES, OUTPUT_UNITS, data, meta,
-                       status={STATUS_OK: "ok", STATUS_GIMBAL: "gimbal",
-                               STATUS_NONFINITE: "nonfinite"}[status], message=message)
+    result = TimeHistory(times, OUTPUT_NAMES, OUTPUT_UNITS, data, meta,
+                         status={STATUS_OK: "ok", STATUS_GIMBAL: "gimbal",
+                                 STATUS_NONFINITE: "nonfinite"}[status], message=message)
+    check_range = getattr(aircraft.aero, "check_range", None)
+    if check_range is not None:     # models with a validity domain flag samples outside it
+        check_range(result)         # (and may raise SimulationError)
+    return result
 
 
 def _integrator_meta(integrator):
@@ -227,6 +230,7 @@ def _run_rk4(plant, x0, c0, inputs, duration, dt, save_every, progress):
 
 
 def _run_adaptive(plant, x0, c0, inputs, duration, opt: Adaptive, save_every):
+    from scipy.integrate import solve_ivp      # imported here: keeps start-up fast
     n = int(round(duration / opt.output_dt))
     times = np.arange(0, n + 1, save_every) * opt.output_dt
     limits = plant.aircraft.limits

@@ -21,7 +21,6 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.optimize import root
 
 from .atmosphere import G0, isa
 from .dynamics import eom
@@ -224,6 +223,7 @@ def trim(aircraft, condition: Condition, *, gravity: float = G0) -> TrimPoint:
     problem = _Problem(plant, condition)
     z, r, iters = _newton(problem, problem.guess())
     if not np.max(np.abs(r)) < TOLERANCE:
+        from scipy.optimize import root          # fallback only: keeps start-up fast
         sol = root(problem.residual, problem.guess(), method="hybr", options={"xtol": 1e-14})
         z, r, more = _newton(problem, sol.x)
         iters += sol.nfev + more

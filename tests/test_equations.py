@@ -176,3 +176,26 @@ def test_adaptive_integrator_agrees_with_rk4(navion):
     b = simulate(navion, tp, inputs, 8.0, integrator=fd.Adaptive(rtol=1e-10, atol=1e-10, output_dt=0.002))
     assert np.max(np.abs(a["q"] - b["q"])) < 1e-7
     assert np.max(np.abs(a["q"])) > 0.05
+
+
+def test_python_evaluated_aero_path_equals_the_kernel_path(navion):
+    """The seam for models evaluated in Python (AVL in the loop): the same derivative model
+    evaluated through AeroModel.evaluate gives the kernel's trim and trajectory."""
+    from dataclasses import dataclass
+
+    from flightdyn.aero import DerivativeModel
+
+    @dataclass(frozen=True)
+    class PythonDerivatives(DerivativeModel):
+        kernel_kind = -1
+
+    py = navion.with_changes(aero=PythonDerivatives(**{
+        k: getattr(navion.aero, k) for k in ("values", "moment_axes", "alpha_ref", "reference_speed")}))
+    cond = fd.Condition(speed=53.6448, bank=np.radians(20.0))
+    a, b = fd.trim(navion, cond), fd.trim(py, cond)
+    np.testing.assert_allclose(b.state, a.state, atol=1e-9)
+    np.testing.assert_allclose(b.controls, a.controls, atol=1e-9)
+    inputs = [fd.parse_signal("doublet:da:amp=3deg,start=0.2,width=0.5")]
+    ra = simulate(navion, a, inputs, 2.0, integrator=RK4(dt=0.01))
+    rb = simulate(py, a, inputs, 2.0, integrator=RK4(dt=0.01))
+    np.testing.assert_allclose(rb.data, ra.data, rtol=1e-10, atol=1e-12)

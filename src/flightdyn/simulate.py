@@ -15,8 +15,8 @@ import numpy as np
 
 from .atmosphere import G0
 from .dynamics import eom
-from .dynamics.integrators import (STATUS_GIMBAL, STATUS_NONFINITE, STATUS_OK, outputs_at,
-                                   rk4_run, rk4_step)
+from .dynamics.integrators import (GIMBAL_COS, STATUS_GIMBAL, STATUS_NONFINITE, STATUS_OK,
+                                   outputs_at, rk4_run)
 from .dynamics.plant import Plant
 from .dynamics.state import CONTROL_NAMES, CONTROL_UNITS, N_CONTROL, N_STATE, STATE_NAMES, STATE_UNITS
 from .errors import InputError
@@ -30,8 +30,9 @@ OUTPUT_UNITS = (STATE_UNITS + CONTROL_UNITS
                 + ("m/s", "rad", "rad", "rad", "rad", "rad/s", "rad/s", "Pa", "1",
                    "m/s^2", "m/s^2", "m/s^2", "g", "rad"))
 OUTPUT_DESCRIPTIONS = {
-    "a_x": "specific force at the accelerometer, body x", "a_y": "... body y",
-    "a_z": "... body z", "n_z": "load factor -f_z/g0 at the CG",
+    "a_x": "specific force at the accelerometer, body x",
+    "a_y": "specific force at the accelerometer, body y",
+    "a_z": "specific force at the accelerometer, body z", "n_z": "load factor -f_z/g0 at the CG",
     "alpha_nb": "angle of attack at the nose boom", "beta_nb": "sideslip at the nose boom",
     "h": "altitude", "gamma": "flight-path angle asin(hdot/Vt)",
 }
@@ -199,17 +200,18 @@ def _run_rk4(plant, x0, c0, inputs, duration, dt, save_every, progress):
                 progress(done / n)
     else:                       # aerodynamics evaluated in Python (e.g. AVL in the loop)
         x = x0.copy()
-        k1, k2, k3, k4 = (np.empty(N_STATE) for _ in range(4))
+        f = plant.rhs
         for k in range(n):
             if k % save_every == 0:
                 states[k // save_every] = x
             c = controls_rk[3 * k: 3 * k + 3]
-            f = plant.rhs
-            k1 = f(x, c[0]); k2 = f(x + 0.5 * dt * k1, c[1])
-            k3 = f(x + 0.5 * dt * k2, c[1]); k4 = f(x + dt * k3, c[2])
+            k1 = f(x, c[0])
+            k2 = f(x + 0.5 * dt * k1, c[1])
+            k3 = f(x + 0.5 * dt * k2, c[1])
+            k4 = f(x + dt * k3, c[2])
             x = x + dt / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
             done = k + 1
-            if abs(math.cos(x[7])) < 1e-6:
+            if abs(math.cos(x[7])) < GIMBAL_COS:
                 status = STATUS_GIMBAL
                 break
             if not np.all(np.isfinite(x)):
@@ -258,7 +260,7 @@ def _run_adaptive(plant, x0, c0, inputs, duration, opt: Adaptive, save_every):
         if inside.any():
             states[inside] = sol.sol(times[inside]).T
         x = sol.y[:, -1]
-        if abs(math.cos(x[7])) < 1e-6:
+        if abs(math.cos(x[7])) < GIMBAL_COS:
             status = STATUS_GIMBAL
             break
     keep = np.all(np.isfinite(states), axis=1)

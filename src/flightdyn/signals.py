@@ -17,7 +17,7 @@ import numpy as np
 
 from .dynamics.state import CONTROL_NAMES
 from .errors import InputError, closest
-from .units import parse_quantity
+from .units import parse_assignments, parse_quantity
 
 
 @dataclass(frozen=True)
@@ -204,7 +204,8 @@ def parse_signal(text: str):
         raise InputError(f"--input '{text}': unknown signal '{kind}'{closest(kind, _KINDS)}; "
                          f"use one of {', '.join(_KINDS)}")
     if kind == "csv":
-        args = _keyvals(text, parts[-1] if len(parts) > 1 else "", _KINDS[kind])
+        args = parse_assignments(parts[-1] if len(parts) > 1 else "", _KINDS[kind],
+                                 what=f"--input '{text}'")
         if "file" not in args:
             raise InputError(f"--input '{text}': csv needs file=PATH")
         return read_csv_input(args["file"])
@@ -215,7 +216,7 @@ def parse_signal(text: str):
     if channel not in CONTROL_NAMES:
         raise InputError(f"--input '{text}': unknown control '{channel}'"
                          f"{closest(channel, CONTROL_NAMES)}; use one of {', '.join(CONTROL_NAMES)}")
-    args = _keyvals(text, parts[2], _KINDS[kind])
+    args = parse_assignments(parts[2], _KINDS[kind], what=f"--input '{text}'")
     dim = "" if channel == "dT" else "angle"
     q = {}
     for key, raw in args.items():
@@ -239,15 +240,3 @@ def parse_signal(text: str):
     if kind in ("3211", "3-2-1-1"):
         return Multistep(channel, pattern=(3, -2, 1, -1), **q)
     return Sweep(channel, **q)
-
-
-def _keyvals(text, body, allowed):
-    out = {}
-    for item in filter(None, (s.strip() for s in body.split(","))):
-        key, eq, value = item.partition("=")
-        key = key.strip()
-        if not eq or key not in allowed:
-            raise InputError(f"--input '{text}': unknown or malformed parameter '{item}'"
-                             f"{closest(key, allowed)}; this signal takes {', '.join(allowed)}")
-        out[key] = value.strip()
-    return out

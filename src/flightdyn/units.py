@@ -55,6 +55,22 @@ def parse_quantity(text: str, dimension: str, *, what: str = "value") -> float:
     return value * factor
 
 
+def parse_assignments(text: str, allowed, *, what: str) -> dict[str, str]:
+    """Split ``"k1=v1,k2=v2"`` into a dict, rejecting names outside ``allowed`` with the
+    closest valid one; ``what`` names the flag or value in the message."""
+    from .errors import closest
+    allowed = tuple(allowed)
+    out = {}
+    for item in filter(None, (part.strip() for part in text.split(","))):
+        key, eq, value = item.partition("=")
+        key = key.strip()
+        if not eq or key not in allowed:
+            raise InputError(f"{what}: unknown or malformed entry '{item}'{closest(key, allowed)}; "
+                             f"names are {', '.join(allowed)}")
+        out[key] = value.strip()
+    return out
+
+
 def _units_for(dimension: str) -> str:
     return ", ".join(s for s, (d, _) in _SUFFIXES.items() if d == dimension)
 

@@ -19,15 +19,24 @@ from ..errors import InputError
 from .model import Aircraft, ControlLimits, Geometry, MassProperties, Propulsion, Sensors
 from .schema import Section, key_lines
 
-TOP_LEVEL = ("aircraft", "mass", "geometry", "propulsion", "sensors", "controls", "aero")
+TOP_LEVEL = ("aircraft", "mass", "geometry", "propulsion", "sensors", "controls", "aero",
+             "linear_model")
 
 _AERO_LOADERS: dict[str, Callable] = {}
+_TABLE_READERS: dict[str, Callable] = {}
 
 
 def register_aero_loader(name: str, loader: Callable) -> None:
     """``loader(section: Section, context: dict) -> AeroModel`` for ``[aero] model = name``.
     ``context`` holds 'path' (the file's Path), 'mass', 'geometry' and 'units'."""
     _AERO_LOADERS[name] = loader
+
+
+def register_table_reader(name: str, reader: Callable) -> None:
+    """``reader(head: FileHead, section: Section)`` checks and reads the top-level table
+    ``[name]`` that a layer above this one owns (``[linear_model]``: :mod:`flightdyn.linear`);
+    :func:`load_aircraft` runs it on files that hold the table, so ``validate`` covers it."""
+    _TABLE_READERS[name] = reader
 
 
 def read_toml(path: str | Path) -> tuple[dict, str]:
@@ -45,41 +54,62 @@ def read_toml(path: str | Path) -> tuple[dict, str]:
                          line=getattr(exc, "lineno", None)) from None
 
 
+class FileHead:
+    """A flightdyn TOML file with its top-level table names checked and its [aircraft] table
+    read (name, source, unit system); :meth:`section` hands out the other tables."""
+
+    def __init__(self, path: str | Path):
+        self.path = path = Path(path)
+        self.data, text = read_toml(path)
+        self.lines = key_lines(text)
+        root = Section(self.data, "", file=str(path), lines=self.lines)
+        for key in self.data:
+            if key not in TOP_LEVEL:
+                raise root.error(key, f"unknown table [{key}]{_hint(key)}")
+        head = _section(self.data, "aircraft", path, self.lines, required=True)
+        head.check_unknown(("name", "source", "units", "notes"))
+        self.units = head.string("units", default="SI", choices=("SI", "US"))
+        self.name = head.string("name", required=True)
+        self.source = head.string("source", default="")
+        head.string("notes")
+
+    def section(self, key: str, required: bool = False) -> Section | None:
+        s = _section(self.data, key, self.path, self.lines, required=required)
+        if s is not None:
+            s.units = self.units
+        return s
+
+    def mass(self) -> MassProperties:
+        return _mass(self.section("mass", True))
+
+    def sensors(self) -> Sensors:
+        return _sensors(self.section("sensors"))
+
+
 def load_aircraft(path: str | Path) -> Aircraft:
     """Read, convert and check an aircraft file; raises InputError on any problem."""
     import flightdyn.aero  # noqa: F401  (registers the aerodynamic model loaders)
 
-    path = Path(path)
-    data, text = read_toml(path)
-    lines = key_lines(text)
-    root = Section(data, "", file=str(path), lines=lines)
-    for key in data:
-        if key not in TOP_LEVEL:
-            raise root.error(key, f"unknown table [{key}]{_hint(key)}")
-
-    head = _section(data, "aircraft", path, lines, required=True)
-    head.check_unknown(("name", "source", "units", "notes"))
-    units = head.string("units", default="SI", choices=("SI", "US"))
-    name = head.string("name", required=True)
-    source = head.string("source", default="")
-    head.string("notes")
-
-    def sec(key, required=False):
-        s = _section(data, key, path, lines, required=required)
-        if s is not None:
-            s.units = units
-        return s
-
-    mass = _mass(sec("mass", True))
+    f = FileHead(path)
+    path, sec, units = f.path, f.section, f.units
+    if "linear_model" in f.data and "geometry" not in f.data and "aero" not in f.data:
+        raise InputError("this file holds a [linear_model] but no [geometry] and [aero]: it "
+                         "is a linear model, not an aircraft for the nonlinear equations; read "
+                         "it with flightdyn.load_linear_model (CLI: flightdyn modes / "
+                         "linearize FILE)", file=str(path))
+    mass = f.mass()
     geometry = _geometry(sec("geometry", True))
     propulsion = _propulsion(sec("propulsion"))
-    sensors = _sensors(sec("sensors"))
+    sensors = f.sensors()
     limits = _limits(sec("controls"), propulsion)
     aero_sec = sec("aero", True)
     model = aero_sec.string("model", required=True, choices=tuple(_AERO_LOADERS))
     context = {"path": path, "mass": mass, "geometry": geometry, "units": units}
     aero = _AERO_LOADERS[model](aero_sec, context)
-    return Aircraft(name=name, source=source, mass=mass, geometry=geometry, aero=aero,
+    for key, reader in _TABLE_READERS.items():
+        if key in f.data:
+            reader(f, sec(key))
+    return Aircraft(name=f.name, source=f.source, mass=mass, geometry=geometry, aero=aero,
                     propulsion=propulsion, sensors=sensors, limits=limits, path=str(path))
 
 

@@ -1,0 +1,51 @@
+"""One entry point from a trim (or a derivative set) to any of the document's linear models."""
+
+from __future__ import annotations
+
+from ..errors import InputError
+from .derivatives import Derivatives
+from .descriptor import descriptor_model
+from .formulations import nonlinear_angle_model, small_angle_model
+from .routes import analytic_derivatives, exact_derivatives
+
+FORMS = ("descriptor", "explicit", "small-angle", "nonlinear-angles")
+ROUTES = ("exact", "analytic")
+
+
+def dimensional_derivatives(trim_point, *, route: str = "exact") -> Derivatives:
+    """The stability-axis derivatives at ``trim_point``: ``route="exact"`` linearizes the
+    nonlinear model (complex step), ``"analytic"`` applies the closed forms of spec
+    section 7 to a stability-derivative model."""
+    if route == "exact":
+        return exact_derivatives(trim_point)
+    if route == "analytic":
+        return analytic_derivatives(trim_point)
+    raise InputError(f"route must be one of {', '.join(ROUTES)}, got {route!r}")
+
+
+def linearize(source, *, form: str = "descriptor", route: str = "exact",
+              kinematics: str = "document", axes: str = "stability", nose_boom=None,
+              vane_outputs: bool = False):
+    """A linear model of ``source``: a :class:`~flightdyn.trim.TrimPoint` (derivatives by
+    ``route``) or a :class:`Derivatives` set (e.g. :func:`load_linear_model`).
+
+    ``form``: "descriptor" (section 4, E xdot = A x + B u, y = C x + H xdot + D u),
+    "explicit" (the same with E = I, H = 0), "small-angle" (section 6; ``vane_outputs`` adds
+    alpha, beta, Vt) -> :class:`LinearModel`; "nonlinear-angles" (section 5) ->
+    :class:`AeroAngleModel`.  ``axes`` applies to the section 4 forms (sections 5 and 6 are
+    stability-axis formulations); ``kinematics`` is "document" or "exact"; ``nose_boom``
+    (body axes) overrides the sensors' vane position for sections 5 and 6."""
+    if form not in FORMS:
+        raise InputError(f"form must be one of {', '.join(FORMS)}, got {form!r}")
+    d = source if isinstance(source, Derivatives) else dimensional_derivatives(source,
+                                                                               route=route)
+    if form in ("descriptor", "explicit"):
+        model = descriptor_model(d, axes=axes, kinematics=kinematics)
+        return model.explicit() if form == "explicit" else model
+    if axes != "stability":
+        raise InputError(f"the {form} formulation is written in stability axes (spec "
+                         f"sections 5, 6), not {axes!r}")
+    if form == "small-angle":
+        return small_angle_model(d, nose_boom=nose_boom, kinematics=kinematics,
+                                 vane_outputs=vane_outputs)
+    return nonlinear_angle_model(d, nose_boom=nose_boom, kinematics=kinematics)

@@ -61,7 +61,10 @@ from __future__ import annotations
 import hashlib
 import math
 import os
+import sys
+import tempfile
 from collections.abc import Mapping
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -475,7 +478,8 @@ class AvlSession:
     off), and the flow conditions are checked against AVL's limits before AVL sees them,
     so AVL prints only when it cannot read a file.  A session is not thread-safe;
     separate sessions are independent (optvl loads a private copy of the Fortran library
-    per solver).  Each call costs one AVL solve (it rebuilds the influence matrix).
+    per solver).  Each call costs one AVL solve (it rebuilds the influence matrix);
+    ``solve_count`` counts them (how callers tell a cached result from a fresh one).
     """
 
     def __init__(self, geometry: AvlGeometry | str | os.PathLike, *,
@@ -491,7 +495,8 @@ class AvlSession:
         try:
             os.chdir(geometry.avl_path.parent)
             mass = str(geometry.mass_path) if geometry.mass_path is not None else None
-            solver = OVLSolver(geo_file=str(geometry.avl_path), mass_file=mass)
+            with _temp_dir_off_path():
+                solver = OVLSolver(geo_file=str(geometry.avl_path), mass_file=mass)
         finally:
             os.chdir(cwd)
         if not solver.get_avl_fort_arr("CASE_L", "LGEO"):
@@ -516,6 +521,7 @@ class AvlSession:
             solver.set_parameter(key, value / lu)
         self._solver = solver
         self._mach: float | None = None
+        self.solve_count = 0
 
     @property
     def vortex_count(self) -> int:
@@ -641,6 +647,7 @@ class AvlSession:
             s.set_control_deflection(name, value / DEG)
         s.set_avl_fort_arr("CASE_L", "LSOL", False)
         s.execute_run()
+        self.solve_count += 1
         if not s.get_avl_fort_arr("CASE_L", "LSOL"):
             raise AvlError(f"AVL found no solution at alpha={alpha / DEG:.6g} deg, "
                            f"beta={beta / DEG:.6g} deg, rates=({phat:.6g}, {qhat:.6g}, "
@@ -651,6 +658,21 @@ class AvlSession:
         out = {key: float(f[avl]) for key, avl in _STABILITY_KEYS.items()}
         out.update({key: float(f[avl]) for key, avl in _BODY_KEYS.items()})
         return out
+
+
+@contextmanager
+def _temp_dir_off_path():
+    """Hide the temporary-files folder from ``sys.path`` while optvl loads its private copy
+    of AVL: optvl creates a package folder there and refuses ("tmp directory collision")
+    when that folder is already importable, as it is for a script run from the
+    temporary-files folder."""
+    tmp = os.path.realpath(tempfile.gettempdir())
+    saved = list(sys.path)
+    sys.path[:] = [p for p in saved if os.path.realpath(p or os.getcwd()) != tmp]
+    try:
+        yield
+    finally:
+        sys.path[:] = saved
 
 
 def _finite(value, what: str) -> float:

@@ -22,10 +22,10 @@ _PACKAGE = Path(__file__).parent
 
 
 def _source_hash() -> str:
-    """Hash of the compute core (aero/, dynamics/, atmosphere) and of every other module
-    that defines kernels: the code, and the constants, numba compiles."""
+    """Hash of every module that defines kernels, plus dynamics/ and the atmosphere (whose
+    constants the kernels compile in): the code numba compiles."""
     digest = hashlib.sha1()
-    core = ("aero", "dynamics")
+    core = ("dynamics",)
     for path in sorted(_PACKAGE.rglob("*.py")):
         text = path.read_bytes()
         rel = path.relative_to(_PACKAGE)

@@ -60,6 +60,8 @@ def test_multistep_shapes():
     d = parse_signal("doublet:de:amp=2deg,start=1,width=1")
     expected = np.where((t >= 1) & (t < 2), 2 * DEG, 0.0) + np.where((t >= 2) & (t < 3), -2 * DEG, 0.0)
     np.testing.assert_array_equal(d.value(t), expected)
+    neg = parse_signal("doublet:de:amp=-2deg,start=1,width=1")
+    np.testing.assert_array_equal(neg.value(t), -expected)        # the amplitude keeps its sign
     m = parse_signal("3211:da:amp=1deg,start=0.5,width=0.5")
     assert isinstance(m, Multistep) and m.pattern == (3, -2, 1, -1)
     np.testing.assert_array_equal(m.value(np.array([0.4, 0.5, 1.9, 2.0, 2.9, 3.0, 3.4, 3.5])),

@@ -166,7 +166,7 @@ def test_gimbal_lock_is_detected_and_reported():
     assert res.status == "gimbal"
     assert "90 deg" in res.message
     assert res.time[-1] == pytest.approx(3.0, abs=0.002)           # 90 deg at 30 deg/s
-    assert abs(res["theta"][-1]) == pytest.approx(np.pi / 2, abs=1e-5)
+    assert abs(res["theta"][-1] - np.pi / 2) <= np.radians(30.0) * 0.001 + 1e-12   # one step
 
 
 def test_adaptive_integrator_agrees_with_rk4(navion):

@@ -9,7 +9,6 @@ times where it jumps (``breakpoints``), which the adaptive integrator steps onto
 from __future__ import annotations
 
 import csv
-import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -81,7 +80,7 @@ class Multistep(Signal):
         out = np.zeros_like(t)
         edges = self._edges()
         for seg, lo, hi in zip(self.pattern, edges[:-1], edges[1:]):
-            out = np.where((t >= lo) & (t < hi), math.copysign(self.amp, seg), out)
+            out = np.where((t >= lo) & (t < hi), self.amp if seg > 0 else -self.amp, out)
         return out
 
     def breakpoints(self):

@@ -15,8 +15,8 @@ import numpy as np
 
 from .atmosphere import G0
 from .dynamics import eom
-from .dynamics.integrators import (GIMBAL_COS, STATUS_GIMBAL, STATUS_NONFINITE, STATUS_OK,
-                                   outputs_at, rk4_run)
+from .dynamics.integrators import (STATUS_GIMBAL, STATUS_NONFINITE, STATUS_OK,
+                                   attitude_status, outputs_at, rk4_run)
 from .dynamics.plant import Plant
 from .dynamics.state import CONTROL_NAMES, CONTROL_UNITS, N_CONTROL, N_STATE, STATE_NAMES, STATE_UNITS
 from .errors import InputError
@@ -209,9 +209,9 @@ def _run_rk4(plant, x0, c0, inputs, duration, dt, save_every, progress):
             k2 = f(x + 0.5 * dt * k1, c[1])
             k3 = f(x + 0.5 * dt * k2, c[1])
             k4 = f(x + dt * k3, c[2])
-            x = x + dt / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+            x, theta_before = x + dt / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4), x[7]
             done = k + 1
-            if abs(math.cos(x[7])) < GIMBAL_COS:
+            if attitude_status(theta_before, x[7]) != STATUS_OK:
                 status = STATUS_GIMBAL
                 break
             if not np.all(np.isfinite(x)):
@@ -259,10 +259,11 @@ def _run_adaptive(plant, x0, c0, inputs, duration, opt: Adaptive, save_every):
         inside = (times >= lo) & ((times < hi) | (hi == duration))
         if inside.any():
             states[inside] = sol.sol(times[inside]).T
-        x = sol.y[:, -1]
-        if abs(math.cos(x[7])) < GIMBAL_COS:
+        if attitude_status(x[7], sol.y[7, -1]) != STATUS_OK:
+            x = sol.y[:, -1]
             status = STATUS_GIMBAL
             break
+        x = sol.y[:, -1]
     keep = np.all(np.isfinite(states), axis=1)
     times, states = times[keep], states[keep]
     controls, n_sat = _control_history(c0, inputs, times, limits)

@@ -15,6 +15,8 @@ Parameters travel as one float64 array ``P`` (layout below, built by
 from __future__ import annotations
 
 import numpy as np
+from numba import types
+from numba.extending import overload
 
 
 from .._jit import kernel
@@ -33,14 +35,23 @@ P_AERO = 24
 N_AUX = 13
 
 
-@kernel
 def safe_atan2(y, x):
-    """atan2 for real values; for complex (complex-step) values, atan(y/x) shifted by the
-    real-valued quadrant, which has the same derivative."""
-    base = np.arctan2(y.real, x.real)
-    if x.real == 0.0:
-        return base + 0.0 * y
-    return base + (np.arctan(y / x) - np.arctan(y.real / x.real))
+    """atan2 that complex steps can pass through (kernels only; see the overload below)."""
+    return np.arctan2(y, x)
+
+
+@overload(safe_atan2, jit_options={"cache": True})
+def _safe_atan2(y, x):
+    """Plain atan2 for real values; for complex (complex-step) values, atan(y/x) shifted by
+    the real-valued quadrant, which has the same derivative."""
+    if isinstance(y, types.Complex) or isinstance(x, types.Complex):
+        def impl(y, x):
+            base = np.arctan2(y.real, x.real)
+            if x.real == 0.0:
+                return base + 0.0 * y
+            return base + (np.arctan(y / x) - np.arctan(y.real / x.real))
+        return impl
+    return lambda y, x: np.arctan2(y, x)
 
 
 @kernel
@@ -83,7 +94,11 @@ def rotational_accelerations(P, p, q, r, l_moment, m_moment, n_moment):
 @kernel
 def wind_to_body(cd, cy, cl, alpha, beta):
     """Wind-axis drag, side force, lift coefficients -> body Cx, Cy, Cz (spec section 2)."""
-    ca, sa, cb, sb = np.cos(alpha), np.sin(alpha), np.cos(beta), np.sin(beta)
+    return _wind_to_body(cd, cy, cl, np.cos(alpha), np.sin(alpha), np.cos(beta), np.sin(beta))
+
+
+@kernel
+def _wind_to_body(cd, cy, cl, ca, sa, cb, sb):
     cx = -cd * ca * cb - cy * ca * sb + cl * sa
     cyb = -cd * sb + cy * cb
     cz = -cd * sa * cb - cy * sa * sb - cl * ca
@@ -101,12 +116,18 @@ def stability_to_body(cx, cz, alpha):
 def body_coefficients(K, o, alpha, beta, c):
     """The six coefficients of an aero model's declared frames -> body axes.
     ``K[o]`` = force-axes code (0 wind, 1 body), ``K[o+1]`` = moment-axes code."""
+    return _to_body(K, o, np.cos(alpha), np.sin(alpha), np.cos(beta), np.sin(beta), c)
+
+
+@kernel
+def _to_body(K, o, ca, sa, cb, sb, c):
+    """:func:`body_coefficients` with the flow-angle sines and cosines given."""
     cx, cy, cz = c[0], c[1], c[2]
     if K[o] == 0.0:
-        cx, cy, cz = wind_to_body(c[0], c[1], c[2], alpha, beta)
+        cx, cy, cz = _wind_to_body(c[0], c[1], c[2], ca, sa, cb, sb)
     cl, cm, cn = c[3], c[4], c[5]
     if K[o + 1] == 2.0:
-        cl, cn = stability_to_body(c[3], c[5], alpha)
+        cl, cn = c[3] * ca - c[5] * sa, c[3] * sa + c[5] * ca
     return cx, cy, cz, cl, cm, cn
 
 
@@ -141,20 +162,28 @@ def dynamics(x, ctrl, P, xdot, aux):
     c0, c_ad, c_bd = aero_coefficients(kind, P, P_AERO, alpha, beta, vt, x[3], x[4], x[5],
                                        ctrl[0], ctrl[1], ctrl[2], P[P_B], P[P_CBAR], rho, mach)
     if kind != 0:
-        c0 = body_coefficients(P, P_AERO, alpha, beta, c0)
-        c_ad = body_coefficients(P, P_AERO, alpha, beta, c_ad)
-        c_bd = body_coefficients(P, P_AERO, alpha, beta, c_bd)
-    dynamics_with(x, ctrl, P, c0, c_ad, c_bd, xdot, aux)
+        ca, sa, cb, sb = np.cos(alpha), np.sin(alpha), np.cos(beta), np.sin(beta)
+        c0 = _to_body(P, P_AERO, ca, sa, cb, sb, c0)
+        c_ad = _to_body(P, P_AERO, ca, sa, cb, sb, c_ad)
+        c_bd = _to_body(P, P_AERO, ca, sa, cb, sb, c_bd)
+    _motion(x, ctrl, P, vt, rho, qbar, mach, alpha, beta, c0, c_ad, c_bd, xdot, aux)
 
 
 @kernel
 def dynamics_with(x, ctrl, P, c0, c_ad, c_bd, xdot, aux):
     """Stages 3-6 given the body-axis coefficients (value, d/d alphadot_hat,
     d/d betadot_hat): the entry point for aerodynamic models evaluated outside numba."""
+    vt, alpha, beta, rho, qbar, mach = flight_condition(x, P)
+    _motion(x, ctrl, P, vt, rho, qbar, mach, alpha, beta, c0, c_ad, c_bd, xdot, aux)
+
+
+@kernel
+def _motion(x, ctrl, P, vt, rho, qbar, mach, alpha, beta, c0, c_ad, c_bd, xdot, aux):
+    """Stages 3-6: forces, accelerations (with the exact flow-angle-rate solve), moments,
+    kinematics and navigation."""
     u, v, w, p, q, r = x[0], x[1], x[2], x[3], x[4], x[5]
     phi, theta, psi = x[6], x[7], x[8]
     m, s, b, cbar, g = P[P_MASS], P[P_S], P[P_B], P[P_CBAR], P[P_G]
-    vt, alpha, beta, rho, qbar, mach = flight_condition(x, P)
     # Stage 3: forces (aero + thrust) per unit mass, per unit of alphadot and betadot.
     tx = thrust(P, rho, vt, ctrl[3])
     ka = 0.5 * rho * vt * s / m * cbar / 2.0     # qbar S/m * cbar/(2 Vt): per unit alphadot

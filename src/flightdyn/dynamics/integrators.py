@@ -21,18 +21,30 @@ GIMBAL_COS = 1e-6        # cos(Theta) below this: within ~0.00006 deg of +-90 de
 
 
 @kernel
-def rk4_step(x, c0, c_half, c1, P, dt, k1, k2, k3, k4, tmp, out):
-    """One classical Runge-Kutta step from x to ``out`` (controls at t, t+dt/2, t+dt)."""
-    eom.rhs(x, c0, P, k1)
+def attitude_status(theta_before, theta_after):
+    """STATUS_GIMBAL when a step reached or crossed |Theta| = 90 deg (cos(Theta) changed
+    sign or came within GIMBAL_COS of zero), where (22)-(24) are singular."""
+    c0, c1 = np.cos(theta_before), np.cos(theta_after)
+    if c0 * c1 <= 0.0 or np.abs(c1) < GIMBAL_COS:
+        return STATUS_GIMBAL
+    return STATUS_OK
+
+
+@kernel
+def rk4_step(x, c0, c_half, c1, P, dt, k1, k2, k3, k4, tmp, aux, aux_tmp, out):
+    """One classical Runge-Kutta step from x to ``out`` (controls at t, t+dt/2, t+dt).
+    Leaves dx/dt at x in ``k1`` and the auxiliary outputs at x in ``aux`` (the later
+    stages use ``aux_tmp``), so callers get the outputs at t for free."""
+    eom.dynamics(x, c0, P, k1, aux)
     for i in range(N_STATE):
         tmp[i] = x[i] + 0.5 * dt * k1[i]
-    eom.rhs(tmp, c_half, P, k2)
+    eom.dynamics(tmp, c_half, P, k2, aux_tmp)
     for i in range(N_STATE):
         tmp[i] = x[i] + 0.5 * dt * k2[i]
-    eom.rhs(tmp, c_half, P, k3)
+    eom.dynamics(tmp, c_half, P, k3, aux_tmp)
     for i in range(N_STATE):
         tmp[i] = x[i] + dt * k3[i]
-    eom.rhs(tmp, c1, P, k4)
+    eom.dynamics(tmp, c1, P, k4, aux_tmp)
     for i in range(N_STATE):
         out[i] = x[i] + dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
 
@@ -47,6 +59,8 @@ def rk4_run(x0, controls, P, dt, n_steps, save_every, states_out, step0):
     k3 = np.empty(N_STATE)
     k4 = np.empty(N_STATE)
     tmp = np.empty(N_STATE)
+    aux = np.empty(eom.N_AUX)
+    aux_tmp = np.empty(eom.N_AUX)
     x = x0.copy()
     nxt = np.empty(N_STATE)
     for k in range(n_steps):
@@ -55,10 +69,11 @@ def rk4_run(x0, controls, P, dt, n_steps, save_every, states_out, step0):
             states_out[j // save_every, :] = x
         c = 3 * k
         rk4_step(x, controls[c], controls[c + 1], controls[c + 2], P, dt, k1, k2, k3, k4,
-                 tmp, nxt)
-        x[:] = nxt
-        if np.abs(np.cos(x[7])) < GIMBAL_COS:
+                 tmp, aux, aux_tmp, nxt)
+        if attitude_status(x[7], nxt[7]) != STATUS_OK:
+            x[:] = nxt
             return STATUS_GIMBAL, k + 1, x
+        x[:] = nxt
         for i in range(N_STATE):
             if not np.isfinite(x[i]):
                 return STATUS_NONFINITE, k + 1, x

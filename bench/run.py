@@ -1,0 +1,401 @@
+"""flightdyn benchmark against JSBSim, on this machine, in one run (``make bench``).
+
+Measures and prints, with ratios to JSBSim 1.3.3 (c172x, ``bench/jsbsim_baseline.py``) and
+to the targets of docs/performance.md:
+
+* single-trajectory RK4 steps/s: the compiled loop ``dynamics.integrators.rk4_run`` and the
+  whole ``flightdyn.simulate`` call (outputs included), Navion, dt = 0.01 s;
+* batch aircraft-steps/s for N = 1, 100, 10,000, 100,000 (``dynamics.batch.run_batch``,
+  all cores, plus one core for N = 10,000), with a libm-cost estimate of the per-core limit;
+* trim time, exact linearization time (``flightdyn.linearize``), wall time of the process
+  ``flightdyn trim FILE --json`` with warm kernel caches;
+* peak memory (RSS of the process tree) and runs/s of a 100,000-run summary campaign.
+
+    python bench/run.py [--quick] [--json out/bench/results.json] [--no-jsbsim]
+
+A script, not a test: it asserts nothing.  The machine may be shared; the load average at
+the start is printed with the results, and every rate is the best of several repeats.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import statistics
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+BENCH = ROOT / "bench"
+sys.path.insert(0, str(BENCH))
+
+TARGETS = {"single_vs_jsbsim": 30.0, "batch_steps_per_s": 2.5e6, "trim_s": 2e-3,
+           "linearization_s": 1e-3, "cli_trim_s": 1.0, "campaign_peak_bytes": 2 * 1024**3}
+NAVION_SPEED = 176 * 0.3048
+
+
+def best_of(fn, repeats):
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return min(times), statistics.median(times)
+
+
+# -- flightdyn ---------------------------------------------------------------------------
+def navion_trim():
+    import flightdyn as fd
+    from flightdyn.bundled import bundled_aircraft
+    ac = fd.load_aircraft(bundled_aircraft()["navion"])
+    return ac, fd.trim(ac, fd.Condition(speed=NAVION_SPEED, altitude=300.0))
+
+
+def single_trajectory(n_steps: int, repeats: int) -> dict:
+    """rk4_run over n_steps (elevator doublet), and simulate() of the same run."""
+    import flightdyn as fd
+    from flightdyn.dynamics.integrators import rk4_run
+    from flightdyn.dynamics.params import pack
+    ac, tp = navion_trim()
+    dt = 0.01
+    sig = fd.parse_signal("doublet:de:amp=2deg,start=1,width=1")
+    t_k = np.arange(n_steps) * dt
+    stages = np.column_stack([t_k, t_k + 0.5 * dt, t_k + dt - 1e-9 * dt]).ravel()
+    controls = np.tile(tp.controls, (len(stages), 1))
+    controls[:, 1] += sig.value(stages)
+    P = pack(ac)
+    save_every = 100
+    states = np.empty((n_steps // save_every + 1, 12))
+    rk4_run(tp.state, controls[:30], P, dt, 10, 1, np.empty((11, 12)), 0)       # compile
+    best, med = best_of(lambda: rk4_run(tp.state, controls, P, dt, n_steps, save_every,
+                                        states, 0), repeats)
+    sim_steps = min(n_steps, 20_000)
+    fd.simulate(ac, tp, [sig], 1.0)
+    sbest, smed = best_of(lambda: fd.simulate(ac, tp, [sig], sim_steps * dt,
+                                              integrator=fd.RK4(dt=dt)), repeats)
+    return {"rk4_run_steps_per_s": n_steps / best, "rk4_run_steps_per_s_median": n_steps / med,
+            "simulate_steps_per_s": sim_steps / sbest,
+            "simulate_steps_per_s_median": sim_steps / smed,
+            "rk4_run_steps": n_steps, "simulate_steps": sim_steps, "dt": dt}
+
+
+def batch_rates(sizes, aircraft_steps: float, repeats: int) -> dict:
+    """Aircraft-steps/s of the batch kernel: N different aircraft (dispersed mass, Cm_alpha,
+    pitch rate, doublet amplitude), campaign-default tracked channels, no recording."""
+    import numba
+    import flightdyn as fd
+    from flightdyn.campaign.inputs import build_inputs
+    from flightdyn.dynamics import batch
+    from flightdyn.dynamics.params import pack
+    ac, tp = navion_trim()
+    rng = np.random.default_rng(1)
+    track = ("Vt", "alpha", "beta", "p", "q", "r", "phi", "theta", "h", "n_z")
+    base = pack(ac)
+    out = {"threads": numba.get_num_threads(), "runs": []}
+
+    def problem(n, steps):
+        P = np.tile(base, (n, 1))
+        P[:, 0] *= rng.uniform(0.95, 1.05, n)
+        x0 = np.tile(tp.state, (n, 1))
+        x0[:, 4] += rng.normal(0, 0.01, n)
+        sig = [fd.parse_signal("doublet:de:amp=2deg,start=1,width=1")]
+        inputs = build_inputs([sig] * n, dt=0.01, n_steps=steps)
+        return P, x0, np.tile(tp.controls, (n, 1)), inputs
+
+    def go(n, steps, parallel, P, x0, c, inputs):
+        batch.run_batch(P, x0, c, inputs, dt=0.01, n_steps=steps, lower=ac.limits.lower,
+                        upper=ac.limits.upper, track=track, parallel=parallel)
+
+    go(1, 2, True, *problem(1, 2))
+    go(1, 2, False, *problem(1, 2))
+    cases = [(n, True) for n in sizes] + [(10_000 if 10_000 in sizes else sizes[-1], False)]
+    for n, parallel in cases:
+        steps = int(max(20, min(100_000, aircraft_steps // n)))
+        args = problem(n, steps)
+        best, med = best_of(lambda: go(n, steps, parallel, *args), repeats)
+        out["runs"].append({"n": n, "steps": steps, "threads": out["threads"] if parallel else 1,
+                            "aircraft_steps_per_s": n * steps / best,
+                            "aircraft_steps_per_s_median": n * steps / med})
+    return out
+
+
+# Calls into the C math library per evaluation of eom.dynamics for a derivative-model
+# aircraft (troposphere, thrust without density or speed exponents), read from the code:
+# flight_condition once (sqrt, atan2, asin, the ISA pow, sqrt of the speed of sound), one
+# cos/sin pair of alpha and of beta for the axis rotations, alpha's again in the derivative
+# kernel (stability-axis rates), theta, phi, psi, and sqrt(u^2 + w^2).
+LIBM_PER_EVAL = {"sin": 6, "cos": 6, "sqrt": 3, "atan2": 1, "asin": 1, "pow": 1}
+# The same equations with each distinct transcendental evaluated once.
+LIBM_PER_EVAL_DISTINCT = {"sin": 5, "cos": 5, "sqrt": 3, "atan2": 1, "asin": 1, "pow": 1}
+
+
+def libm_costs() -> dict:
+    """Seconds per call of each libm function in a compiled loop (throughput), on values of
+    the ranges a flight kernel sees."""
+    from numba import njit
+
+    @njit(error_model="numpy")
+    def run(kind, x, y):
+        s = 0.0
+        for i in range(x.shape[0]):
+            if kind == 0:
+                s += np.sin(x[i])
+            elif kind == 1:
+                s += np.cos(x[i])
+            elif kind == 2:
+                s += np.sqrt(y[i])
+            elif kind == 3:
+                s += np.arctan2(x[i], y[i])
+            elif kind == 4:
+                s += np.arctan(x[i])
+            elif kind == 5:
+                s += np.arcsin(x[i])
+            elif kind == 6:
+                s += y[i] ** 4.2558
+            else:
+                s += x[i]
+        return s
+
+    n = 2_000_000
+    rng = np.random.default_rng(0)
+    x = rng.uniform(-0.6, 0.6, n)
+    y = rng.uniform(0.8, 1.2, n)
+    run(7, x[:10], y[:10])
+    base, _ = best_of(lambda: run(7, x, y), 3)
+    out = {}
+    for k, name in enumerate(("sin", "cos", "sqrt", "atan2", "atan", "asin", "pow")):
+        run(k, x[:10], y[:10])
+        t, _ = best_of(lambda: run(k, x, y), 3)
+        out[name] = max(t - base, 0.0) / n
+    return out
+
+
+def trim_time(repeats: int) -> dict:
+    import flightdyn as fd
+    ac, _ = navion_trim()
+    cond = fd.Condition(speed=NAVION_SPEED, altitude=300.0)
+    fd.trim(ac, cond)
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fd.trim(ac, cond)
+        times.append(time.perf_counter() - t0)
+    return {"trim_s_best": min(times), "trim_s_median": statistics.median(times)}
+
+
+def linearization_time(repeats: int) -> dict:
+    try:
+        from flightdyn import linearize
+    except ImportError as exc:
+        return {"available": False, "reason": f"flightdyn.linearize not importable: {exc}"}
+    _, tp = navion_trim()
+    linearize(tp)
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        linearize(tp)
+        times.append(time.perf_counter() - t0)
+    return {"available": True, "api": "flightdyn.linearize(trim_point)  # descriptor, exact",
+            "linearization_s_best": min(times), "linearization_s_median": statistics.median(times)}
+
+
+def _flightdyn_command():
+    script = Path(sys.executable).with_name("flightdyn")
+    return [str(script)] if script.exists() else [sys.executable, "-m", "flightdyn.cli"]
+
+
+def cli_trim_wall(repeats: int) -> dict:
+    cmd = _flightdyn_command() + ["trim", "navion", "--speed", "176ft/s", "--json"]
+    subprocess.run(cmd, check=True, capture_output=True)           # warm the kernel cache
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        subprocess.run(cmd, check=True, capture_output=True)
+        times.append(time.perf_counter() - t0)
+    imp = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        subprocess.run([sys.executable, "-c", "import flightdyn"], check=True)
+        imp.append(time.perf_counter() - t0)
+    bare = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        subprocess.run([sys.executable, "-c", "pass"], check=True)
+        bare.append(time.perf_counter() - t0)
+    return {"command": " ".join(["flightdyn"] + cmd[-5:]),
+            "wall_s_best": min(times), "wall_s_median": statistics.median(times),
+            "import_flightdyn_wall_s_median": statistics.median(imp),
+            "python_startup_wall_s_median": statistics.median(bare)}
+
+
+def campaign_memory(n: int, dispersions: Path, extra=()) -> dict:
+    """Run ``flightdyn montecarlo`` as a child process; poll the RSS of its process tree."""
+    import psutil
+    out = Path(tempfile.mkdtemp(prefix="flightdyn_bench_mc_"))
+    cmd = _flightdyn_command() + ["montecarlo", "navion", "--dispersions", str(dispersions),
+                                  "--n", str(n), "--seed", "1", "-o", str(out / "mc"),
+                                  *extra]
+    peak = {"rss": 0}
+    t0 = time.perf_counter()
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    root = psutil.Process(proc.pid)
+    done = threading.Event()
+
+    def poll():
+        while not done.is_set():
+            try:
+                procs = [root] + root.children(recursive=True)
+                rss = 0
+                for p in procs:
+                    try:
+                        rss += p.memory_info().rss
+                    except psutil.Error:
+                        pass
+                peak["rss"] = max(peak["rss"], rss)
+            except psutil.Error:
+                pass
+            done.wait(0.05)
+
+    thread = threading.Thread(target=poll, daemon=True)
+    thread.start()
+    stdout, stderr = proc.communicate()
+    done.set()
+    thread.join()
+    wall = time.perf_counter() - t0
+    report = {}
+    if proc.returncode == 0:
+        report = json.loads((out / "mc" / "report.json").read_text())
+    shutil.rmtree(out, ignore_errors=True)
+    return {"command": "flightdyn " + " ".join(cmd[len(_flightdyn_command()):]).replace(
+                str(out / "mc"), "OUT").replace(str(ROOT) + "/", ""),
+            "returncode": proc.returncode, "stderr_tail": stderr[-400:] if proc.returncode else "",
+            "peak_rss_bytes": peak["rss"], "wall_s": wall, "runs_per_s": n / wall,
+            "status": report.get("status"), "n": n}
+
+
+# -- report --------------------------------------------------------------------------------
+def fmt_rate(v):
+    return f"{v / 1e6:.3f} M/s" if v >= 1e5 else f"{v:,.0f} /s"
+
+
+def print_report(r: dict) -> None:
+    js = r.get("jsbsim")
+    line = "-" * 92
+    print(line)
+    print(f"flightdyn benchmark   {r['machine']}   load average at start {r['loadavg']}")
+    print(line)
+    s = r["single"]
+    print(f"single trajectory RK4 (Navion)   rk4_run {fmt_rate(s['rk4_run_steps_per_s'])} "
+          f"(median {fmt_rate(s['rk4_run_steps_per_s_median'])}); simulate() "
+          f"{fmt_rate(s['simulate_steps_per_s'])}")
+    if js:
+        j = js["steps_per_second_best"]
+        print(f"  JSBSim {js['jsbsim_version']} c172x fdm.run() loop: {fmt_rate(j)}  ->  "
+              f"rk4_run {s['rk4_run_steps_per_s'] / j:.1f}x, simulate() "
+              f"{s['simulate_steps_per_s'] / j:.1f}x JSBSim   (target >= "
+              f"{TARGETS['single_vs_jsbsim']:.0f}x)")
+    b = r["batch"]
+    print(f"batch kernel, aircraft-steps/s ({b['threads']} threads; target >= "
+          f"{TARGETS['batch_steps_per_s'] / 1e6:.1f} M/s)")
+    for run in b["runs"]:
+        print(f"  N = {run['n']:>7,}  {run['steps']:>6} steps  {run['threads']} thread(s)  "
+              f"{fmt_rate(run['aircraft_steps_per_s']):>12}  (median "
+              f"{fmt_rate(run['aircraft_steps_per_s_median'])})  "
+              f"{run['aircraft_steps_per_s'] / TARGETS['batch_steps_per_s']:.2f}x target")
+    lim = r["limit"]
+    print(f"  libm per RK4 step: {lim['libm_calls_per_step']} calls = "
+          f"{lim['libm_s_per_step'] * 1e9:.0f} ns -> scalar-libm bound "
+          f"{fmt_rate(lim['libm_bound_steps_per_s_per_core'])} per core; measured one core "
+          f"{fmt_rate(lim['measured_steps_per_s_per_core'])} "
+          f"({100 * lim['measured_over_bound']:.0f} % of the bound); distinct-call bound "
+          f"{fmt_rate(lim['distinct_bound_steps_per_s_per_core'])} per core")
+    t = r["trim"]
+    print(f"trim (Navion, level)   {t['trim_s_best'] * 1e3:.3f} ms best, "
+          f"{t['trim_s_median'] * 1e3:.3f} ms median (target < {TARGETS['trim_s'] * 1e3:.0f} ms)"
+          + (f";  JSBSim do_trim(1) {js['trim_seconds_median'] * 1e3:.2f} ms median -> "
+             f"{js['trim_seconds_median'] / t['trim_s_median']:.1f}x faster" if js else ""))
+    lin = r["linearization"]
+    if lin.get("available"):
+        print(f"exact linearization    {lin['linearization_s_best'] * 1e3:.3f} ms best, "
+              f"{lin['linearization_s_median'] * 1e3:.3f} ms median (target < "
+              f"{TARGETS['linearization_s'] * 1e3:.0f} ms)"
+              + (f";  JSBSim FGLinearization {js['linearization_seconds_median']:.3f} s -> "
+                 f"{js['linearization_seconds_median'] / lin['linearization_s_median']:.0f}x "
+                 "faster" if js and js.get("linearization_available") else ""))
+    else:
+        print(f"exact linearization    not available ({lin.get('reason')})")
+    c = r["cli_trim"]
+    print(f"`{c['command']}`  {c['wall_s_best']:.3f} s best, {c['wall_s_median']:.3f} s median "
+          f"wall (target < {TARGETS['cli_trim_s']:.0f} s); of which `import flightdyn` "
+          f"{c['import_flightdyn_wall_s_median']:.3f} s, bare python "
+          f"{c['python_startup_wall_s_median']:.3f} s")
+    m = r.get("campaign")
+    if m:
+        print(f"campaign {m['n']:,} runs (summary only)  peak RSS {m['peak_rss_bytes'] / 2**20:.0f} "
+              f"MiB (target < {TARGETS['campaign_peak_bytes'] / 2**30:.0f} GiB), "
+              f"{m['wall_s']:.1f} s wall, {m['runs_per_s']:,.0f} runs/s  [{m['status']}]"
+              + (f"  FAILED: {m['stderr_tail']}" if m["returncode"] else ""))
+    print(line)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--quick", action="store_true", help="smaller sizes (a minute or two)")
+    ap.add_argument("--no-jsbsim", action="store_true", help="skip the JSBSim baseline")
+    ap.add_argument("--no-campaign", action="store_true", help="skip the campaign run")
+    ap.add_argument("--campaign-n", type=int, default=None)
+    ap.add_argument("--json", default=str(ROOT / "out" / "bench" / "results.json"))
+    args = ap.parse_args(argv)
+    quick = args.quick
+    r = {"machine": f"{os.cpu_count()} CPUs, python {sys.version.split()[0]}",
+         "loadavg": " ".join(f"{v:.2f}" for v in os.getloadavg())}
+    if not args.no_jsbsim:
+        try:
+            import jsbsim_baseline as jb
+            with jb._stdout_fd_to_stderr():
+                r["jsbsim"] = jb.run_all(duration_s=1.0 if quick else 2.0,
+                                         step_repeats=3 if quick else 5,
+                                         trim_repeats=10 if quick else 20,
+                                         lin_repeats=2 if quick else 3)
+            r["jsbsim"].pop("details", None)
+        except (ImportError, RuntimeError) as exc:
+            print(f"JSBSim baseline skipped: {exc}", file=sys.stderr)
+    r["single"] = single_trajectory(100_000 if quick else 400_000, 3 if quick else 5)
+    r["batch"] = batch_rates([1, 100, 10_000, 100_000], 2e6 if quick else 6e6,
+                             2 if quick else 3)
+    costs = libm_costs()
+    per_step = {k: 4 * v for k, v in LIBM_PER_EVAL.items()}
+    libm_s = sum(costs[k] * v for k, v in per_step.items())
+    distinct_s = sum(costs[k] * 4 * v for k, v in LIBM_PER_EVAL_DISTINCT.items())
+    one_core = [x for x in r["batch"]["runs"] if x["threads"] == 1][-1]
+    r["limit"] = {"libm_s_per_call": costs, "libm_calls_per_step": sum(per_step.values()),
+                  "libm_calls_per_eval": LIBM_PER_EVAL, "libm_s_per_step": libm_s,
+                  "libm_bound_steps_per_s_per_core": 1.0 / libm_s,
+                  "distinct_bound_steps_per_s_per_core": 1.0 / distinct_s,
+                  "measured_steps_per_s_per_core": one_core["aircraft_steps_per_s"],
+                  "measured_over_bound": one_core["aircraft_steps_per_s"] * libm_s}
+    r["trim"] = trim_time(200 if quick else 1000)
+    r["linearization"] = linearization_time(50 if quick else 200)
+    r["cli_trim"] = cli_trim_wall(3 if quick else 5)
+    if not args.no_campaign:
+        n = args.campaign_n or (10_000 if quick else 100_000)
+        r["campaign"] = campaign_memory(n, BENCH / "dispersions_summary.toml",
+                                        extra=("--chunk-size", "2000", "--no-plots"))
+    print_report(r)
+    path = Path(args.json)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(r, indent=2) + "\n")
+    print(f"results: {path}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

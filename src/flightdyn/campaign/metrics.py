@@ -1,0 +1,66 @@
+"""Per-run summary metrics and pass/fail criteria.
+
+For every tracked channel c (SI units, radians) a run reports ``c_min``, ``c_max``,
+``c_absmax`` = max(|c_min|, |c_max|) and ``c_final`` over the samples t = 0, dt, ...,
+t_end, plus the final value of every state.  Peak angle of attack is ``alpha_max``, peak
+load factor ``n_z_max``, minimum altitude ``h_min``, maximum bank ``phi_absmax``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..dynamics.batch import OUTPUT_NAMES, BatchResult
+from .spec import STATISTICS, CampaignSpec, split_metric
+
+
+def metric_columns(spec: CampaignSpec, result: BatchResult) -> dict[str, np.ndarray]:
+    """Metric name -> values (one per aircraft of ``result``)."""
+    out = {}
+    for name in spec.metrics:
+        channel, stat = split_metric(name)
+        j = OUTPUT_NAMES.index(channel)
+        if stat == "min":
+            out[name] = result.minimum[:, j].copy()
+        elif stat == "max":
+            out[name] = result.maximum[:, j].copy()
+        elif stat == "absmax":
+            out[name] = np.maximum(np.abs(result.minimum[:, j]), np.abs(result.maximum[:, j]))
+        else:
+            out[name] = result.final[:, j].copy()
+    return out
+
+
+def criterion_column(name: str) -> str:
+    return f"pass_{name}"
+
+
+def evaluate_criteria(spec: CampaignSpec, metrics: dict[str, np.ndarray],
+                      ok: np.ndarray) -> dict[str, np.ndarray]:
+    """``pass_<metric>`` per criterion and the overall ``pass`` (every criterion met and
+    the run completed: NaN metrics and failed runs never pass)."""
+    out = {}
+    overall = ok.copy()
+    for c in spec.criteria:
+        v = metrics[c.metric]
+        with np.errstate(invalid="ignore"):
+            passed = (v >= c.low) & (v <= c.high) & ok
+        out[criterion_column(c.metric)] = passed
+        overall &= passed
+    out["pass"] = overall
+    return out
+
+
+def wilson_interval(successes: int, n: int, z: float = 1.959963984540054) -> tuple[float, float]:
+    """Wilson score interval of a pass rate (95 % by default)."""
+    if n == 0:
+        return float("nan"), float("nan")
+    p = successes / n
+    den = 1.0 + z * z / n
+    centre = (p + z * z / (2 * n)) / den
+    half = z * np.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
+    return float(max(0.0, centre - half)), float(min(1.0, centre + half))
+
+
+__all__ = ["STATISTICS", "criterion_column", "evaluate_criteria", "metric_columns",
+           "wilson_interval"]

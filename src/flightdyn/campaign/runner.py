@@ -1,0 +1,561 @@
+"""Monte Carlo campaigns: samples drawn from the dispersion file, run in chunks through the
+batch kernel, summaries written per chunk and merged, resumable.
+
+A chunk is the half-open sample range [start, stop); its results depend only on the seed,
+the campaign and the sample indices (:mod:`.dispersions`), so chunks are independent,
+may run anywhere (in-process, or on Dask workers, :mod:`.dask_runner`) and in any order.
+
+Output directory::
+
+    manifest.json                  what the campaign is (seed, hashes), checked on resume
+    chunks/summary-<a>-<b>.parquet per-chunk summaries (the record of finished chunks)
+    histories/history-<a>-<b>.parquet  thinned time histories, when [record] asks for them
+    summary.parquet                every run, sample order (merged at the end)
+    report.json                    counts, pass rate with its 95 % interval, criteria
+    plots/                         metric histograms and percentile envelopes (PNG)
+
+Rerunning the same command skips the finished chunks; a different seed, dispersion file or
+aircraft in the same directory is an error.  A larger ``n`` extends a campaign (samples
+0..n-1 are the same for every n).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import math
+import re
+import time
+from collections.abc import Callable, Iterable, Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..dynamics.batch import OUTPUT_NAMES, OUTPUT_UNITS, STATUS_NAMES, run_batch
+from ..dynamics.params import pack
+from ..dynamics.state import CONTROL_NAMES, STATE_NAMES, state_from_air_data
+from ..errors import FlightdynError, InputError
+from ..trim import Condition, TrimPoint, trim
+from .dispersions import standard_normals
+from .inputs import build_inputs, is_piecewise
+from .metrics import evaluate_criteria, metric_columns, wilson_interval
+from .parameters import aircraft_problem, nominal_aircraft_value, sample_aircraft
+from .spec import CampaignSpec, split_metric
+
+FORMAT = "flightdyn montecarlo 1"
+DEFAULT_CHUNK_SIZE = 1000
+TRIM_COLUMNS = ("alpha", "theta", "phi", "da", "de", "dr", "dT")
+_CHUNK_RE = re.compile(r"^summary-(\d+)-(\d+)\.parquet$")
+_AIRCRAFT_GROUPS = ("mass", "cg", "sensors", "propulsion", "aero")
+
+
+class CampaignError(FlightdynError):
+    """A campaign cannot go on (manifest mismatch, a chunk lost too often)."""
+
+
+@dataclass(frozen=True)
+class Campaign:
+    """A campaign ready to run: aircraft, parsed dispersion file, seed, and the nominal
+    trim (built by :meth:`create`)."""
+
+    aircraft: object
+    spec: CampaignSpec
+    seed: int
+    nominal: TrimPoint
+    P_nominal: np.ndarray = field(repr=False)
+
+    @classmethod
+    def create(cls, aircraft, spec: CampaignSpec, seed: int = 0) -> "Campaign":
+        if aircraft.aero.kernel_kind < 0:
+            raise InputError(f"montecarlo needs an aerodynamic model with a numba kernel; "
+                             f"{aircraft.aero.describe()} is evaluated in Python (tabulate "
+                             "it first, see docs/aircraft-format.md)")
+        if not (isinstance(seed, int) and not isinstance(seed, bool) and seed >= 0):
+            raise InputError(f"--seed must be a non-negative integer, got {seed!r}")
+        try:
+            nominal = trim(aircraft, _condition(spec, {}, 0))
+        except FlightdynError as exc:
+            raise FlightdynError(f"the nominal aircraft does not trim at the campaign's "
+                                 f"condition: {exc}") from None
+        return cls(aircraft, spec, seed, nominal, pack(aircraft))
+
+    def identity(self) -> dict:
+        return {"format": FORMAT, "seed": self.seed, "aircraft": self.aircraft_hash(),
+                "campaign": self.spec_hash()}
+
+    def aircraft_hash(self) -> str:
+        ac = self.aircraft
+        digest = hashlib.sha256(self.P_nominal.tobytes())
+        digest.update(json.dumps([ac.name, list(ac.limits.lower), list(ac.limits.upper)]).encode())
+        return digest.hexdigest()[:16]
+
+    def spec_hash(self) -> str:
+        text = json.dumps(self.spec.identity(), sort_keys=True)
+        return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+    @property
+    def parameter_columns(self) -> tuple[str, ...]:
+        return tuple(d.name for d in self.spec.dispersions)
+
+
+@dataclass
+class ChunkResult:
+    """Summary columns of samples [start, stop) and, when recorded, their histories
+    (long format: one row per sample and recorded time)."""
+
+    start: int
+    stop: int
+    columns: dict
+    histories: dict | None = None
+
+
+# ---------------------------------------------------------------------------------------
+# One chunk
+
+def _condition(spec: CampaignSpec, values: dict, i: int) -> Condition:
+    def get(name, nominal):
+        v = values.get(f"condition.{name}")
+        return nominal if v is None else float(v[i])
+    return Condition(speed=get("speed", spec.speed), altitude=get("altitude", spec.altitude),
+                     gamma=get("gamma", spec.gamma), bank=get("bank", spec.bank),
+                     turn_rate=get("turn_rate", spec.turn_rate), heading=spec.heading)
+
+
+def run_chunk(campaign: Campaign, start: int, stop: int, *, parallel: bool = True) -> ChunkResult:
+    """Draw, trim, simulate and summarise samples ``start .. stop-1`` (``parallel``: the
+    batch kernel over all cores, else on the calling thread)."""
+    return simulate_chunk(campaign, prepare_chunk(campaign, start, stop), parallel=parallel)
+
+
+@dataclass
+class PreparedChunk:
+    """A chunk's samples drawn, their aircraft packed and trimmed, ready for the kernel."""
+
+    start: int
+    stop: int
+    columns: dict
+    status: np.ndarray
+    message: np.ndarray
+    P: np.ndarray
+    states: np.ndarray
+    controls: np.ndarray
+    signal_lists: list
+    shared: list
+    gain: np.ndarray
+
+
+def prepare_chunk(campaign: Campaign, start: int, stop: int) -> PreparedChunk:
+    """The Python half of a chunk: draws, per-sample aircraft, trims, starts, inputs."""
+    spec, ac, seed = campaign.spec, campaign.aircraft, campaign.seed
+    count = stop - start
+    draws = {d.name: d.draws(seed, start, count) for d in spec.dispersions}
+    by_name = {d.name: d for d in spec.dispersions}
+    status = np.array(["ok"] * count, dtype=object)
+    message = np.array([""] * count, dtype=object)
+    columns: dict = {}
+    # Aircraft-level values (scalars; tables keep their scale factor or offset as column).
+    aircraft_values = {}
+    for name, d in by_name.items():
+        if name.split(".")[0] in _AIRCRAFT_GROUPS:
+            nominal = nominal_aircraft_value(ac, name)
+            if np.ndim(nominal) == 0:
+                aircraft_values[name] = d.values(nominal, draws[name])
+                columns[name] = aircraft_values[name]
+            else:
+                aircraft_values[name] = draws[name]
+                columns[name] = draws[name]
+    cond_values = {name: by_name[name].values(getattr(spec, name.split(".")[1]), draws[name])
+                   for name in by_name if name.startswith("condition.")}
+    columns.update(cond_values)
+    aircraft_names = list(aircraft_values)
+    tables = {n for n in aircraft_names if np.ndim(nominal_aircraft_value(ac, n)) != 0}
+
+    states = np.zeros((count, 12))
+    controls = np.zeros((count, 4))
+    trims = np.full((count, len(TRIM_COLUMNS)), np.nan)
+    P = np.empty((count, len(campaign.P_nominal)))
+    signal_lists: list = []
+    nominal_signals = [s for s in spec.signals if is_piecewise(s)]
+    shared = [s for s in spec.signals if not is_piecewise(s)]
+    gain = np.ones((count, 4))
+    initial_cols = {n: np.full(count, np.nan) for n in by_name
+                    if n.startswith(("initial.", "controls."))}
+    input_cols = {n: np.full(count, np.nan) for n in by_name if n.startswith("input.")}
+    for i in range(count):
+        # The sample's aircraft.
+        if aircraft_names:
+            vals = {}
+            for n in aircraft_names:
+                v = aircraft_values[n][i]
+                vals[n] = (by_name[n].values(nominal_aircraft_value(ac, n), v)
+                           if n in tables else v)
+            try:
+                ac_i = sample_aircraft(ac, vals)
+            except (ValueError, FlightdynError) as exc:
+                status[i], message[i] = "invalid", str(exc)
+                signal_lists.append(nominal_signals)
+                continue
+            problem = aircraft_problem(ac_i)
+            if problem:
+                status[i], message[i] = "invalid", problem
+                signal_lists.append(nominal_signals)
+                continue
+        else:
+            ac_i = ac
+        # Its start: trimmed per sample, or the nominal trim perturbed.
+        try:
+            cond = _condition(spec, cond_values, i)
+            if spec.trim == "per_sample":
+                tp = campaign.nominal if (ac_i is ac and not cond_values) else trim(ac_i, cond)
+                x, c = tp.state.copy(), tp.controls.copy()
+            else:
+                tp = campaign.nominal
+                x, c = tp.state.copy(), tp.controls.copy()
+                x[:3] *= cond.speed / tp.vt
+                x[11] = cond.altitude
+        except FlightdynError as exc:
+            status[i] = "trim_failed" if spec.trim == "per_sample" else "invalid"
+            message[i] = str(exc)
+            signal_lists.append(nominal_signals)
+            continue
+        trims[i] = (tp.alpha, x[7], x[6], *tp.controls)
+        _perturb_start(by_name, draws, i, x, c, initial_cols)
+        states[i], controls[i] = x, c
+        P[i] = campaign.P_nominal if ac_i is ac else pack(ac_i, gravity=tp.gravity)
+        sigs, bad = _sample_signals(spec, by_name, draws, i, gain[i], input_cols)
+        if bad:
+            status[i], message[i] = "invalid", bad
+        signal_lists.append(sigs if sigs is not None else nominal_signals)
+    columns.update(initial_cols)
+    columns.update(input_cols)
+    for j, name in enumerate(TRIM_COLUMNS):
+        columns[f"trim.{name}"] = trims[:, j]
+    return PreparedChunk(start, stop, columns, status, message, P, states, controls,
+                         signal_lists, shared, gain)
+
+
+def simulate_chunk(campaign: Campaign, prep: PreparedChunk, *,
+                   parallel: bool = True) -> ChunkResult:
+    """The compiled half of a chunk: the batch kernel, metrics, criteria, histories."""
+    spec, ac = campaign.spec, campaign.aircraft
+    start, stop, count = prep.start, prep.stop, prep.stop - prep.start
+    status, message, columns = prep.status, prep.message, prep.columns
+    P, states, controls, gain = prep.P, prep.states, prep.controls, prep.gain
+    signal_lists, shared = prep.signal_lists, prep.shared
+    run = np.flatnonzero(status == "ok")
+    metrics = {m: np.full(count, np.nan) for m in spec.metrics}
+    t_end = np.full(count, np.nan)
+    histories = None
+    if len(run):
+        inputs = build_inputs([signal_lists[i] for i in run], shared, dt=spec.dt,
+                              n_steps=spec.n_steps, gain=gain[run])
+        res = run_batch(P[run], states[run], controls[run], inputs, dt=spec.dt,
+                        n_steps=spec.n_steps, lower=ac.limits.lower, upper=ac.limits.upper,
+                        track=spec.metric_channels, record=spec.record_channels,
+                        record_every=spec.record_every, parallel=parallel)
+        for name, v in metric_columns(spec, res).items():
+            metrics[name][run] = v
+        t_end[run] = res.steps * spec.dt
+        status[run] = [STATUS_NAMES[int(s)] for s in res.status]
+        for k in run[res.status != 0]:
+            message[k] = ("|Theta| reached 90 deg (Euler-angle singularity)"
+                          if status[k] == "gimbal" else "the state became NaN or infinite")
+        if spec.record_channels:
+            histories = _histories(campaign, start, count, run, res)
+    ok = status == "ok"
+    columns = {"sample": np.arange(start, stop, dtype=np.int64),
+               "status": status.astype(str), "message": message.astype(str),
+               "t_end": t_end, **columns, **metrics}
+    columns.update(evaluate_criteria(spec, metrics, ok))
+    return ChunkResult(start, stop, columns, histories)
+
+
+def _perturb_start(by_name, draws, i, x, c, cols):
+    """Initial-state and control dispersions of sample i (in place): air-data angles first
+    (velocity direction at constant speed and attitude), then the state components, then
+    the controls; ``cols`` records the resulting values."""
+    da = by_name.get("initial.alpha")
+    db = by_name.get("initial.beta")
+    if da is not None or db is not None:
+        vt = float(np.linalg.norm(x[:3]))
+        alpha, beta = math.atan2(x[2], x[0]), math.asin(x[1] / vt)
+        if da is not None:
+            alpha = float(da.values(alpha, draws[da.name][i]))
+            cols[da.name][i] = alpha
+        if db is not None:
+            beta = float(db.values(beta, draws[db.name][i]))
+            cols[db.name][i] = beta
+        x[:3] = state_from_air_data(vt, alpha, beta)[:3]
+    for k, s in enumerate(STATE_NAMES):
+        d = by_name.get(f"initial.{s}")
+        if d is not None:
+            x[k] = float(d.values(x[k], draws[d.name][i]))
+            cols[d.name][i] = x[k]
+    for k, s in enumerate(CONTROL_NAMES):
+        d = by_name.get(f"controls.{s}")
+        if d is not None:
+            c[k] = float(d.values(c[k], draws[d.name][i]))
+            cols[d.name][i] = c[k]
+
+
+def _sample_signals(spec, by_name, draws, i, gain, cols):
+    """Sample i's piecewise-constant signals (None: all nominal) and its dense gains;
+    returns (signals, problem)."""
+    changed = False
+    out = []
+    for index, sig in enumerate(spec.signals, start=1):
+        fields = {}
+        for f in ("amp", "start", "width"):
+            d = by_name.get(f"input.{index}.{f}")
+            if d is not None:
+                fields[f] = float(d.values(getattr(sig, f), draws[d.name][i]))
+                cols[d.name][i] = fields[f]
+        if not is_piecewise(sig):
+            if "amp" in fields:
+                nominal = sig.amp
+                gain[CONTROL_NAMES.index(sig.channel)] = (fields["amp"] / nominal
+                                                          if nominal != 0.0 else 0.0)
+            continue
+        if fields:
+            if "width" in fields and not fields["width"] > 0.0:
+                return None, f"input {index} width {fields['width']:.6g} s is not positive"
+            sig = dataclasses.replace(sig, **fields)
+            changed = True
+        out.append(sig)
+    return (out if changed else None), ""
+
+
+def _histories(campaign, start, count, run, res):
+    spec = campaign.spec
+    rows = res.records.shape[1]
+    data = {"sample": np.repeat(np.arange(start, start + count)[run], rows),
+            "time": np.tile(res.record_times, len(run))}
+    noise = dict(spec.noise)
+    for m, channel in enumerate(res.record_channels):
+        values = res.records[:, :, m]
+        sigma = noise.get(channel, 0.0)
+        if sigma > 0.0:
+            z = standard_normals(campaign.seed, f"noise.{channel}", start * rows, count * rows)
+            values = values + sigma * z.reshape(count, rows)[run]
+        data[channel] = values.ravel()
+    return data
+
+
+def column_units(campaign: Campaign) -> dict[str, str]:
+    units = {"t_end": "s"}
+    for d in campaign.spec.dispersions:
+        units[d.name] = "" if d.name.startswith("aero.") and d.apply == "scale" else d.unit
+    for name in TRIM_COLUMNS:
+        units[f"trim.{name}"] = "rad" if name not in ("dT",) else "1"
+    for m in campaign.spec.metrics:
+        channel, _ = split_metric(m)
+        units[m] = OUTPUT_UNITS[OUTPUT_NAMES.index(channel)]
+    units["time"] = "s"
+    for c in campaign.spec.record_channels:
+        units[c] = OUTPUT_UNITS[OUTPUT_NAMES.index(c)]
+    return units
+
+
+# ---------------------------------------------------------------------------------------
+# Executors: where chunks run.
+
+class InProcessExecutor:
+    """Chunks one after another in this process, each through the batch kernel over all
+    cores (numba prange); the next chunk's Python half (draws, trims) is prepared on a
+    second thread meanwhile (the kernel releases the GIL)."""
+
+    def run(self, campaign: Campaign, ranges) -> Iterator[ChunkResult]:
+        from concurrent.futures import ThreadPoolExecutor
+        ranges = list(ranges)
+        if not ranges:
+            return
+        with ThreadPoolExecutor(max_workers=1, thread_name_prefix="flightdyn-prepare") as pool:
+            nxt = pool.submit(prepare_chunk, campaign, *ranges[0])
+            for k in range(len(ranges)):
+                prep = nxt.result()
+                if k + 1 < len(ranges):
+                    nxt = pool.submit(prepare_chunk, campaign, *ranges[k + 1])
+                yield simulate_chunk(campaign, prep, parallel=True)
+
+
+# ---------------------------------------------------------------------------------------
+# Campaign directory: manifest, chunks, resume, merge.
+
+@dataclass
+class CampaignResult:
+    """What a finished campaign wrote and found."""
+
+    directory: Path
+    summary: Path
+    n: int
+    counts: dict
+    passed: int
+    pass_interval: tuple[float, float]
+    chunks_run: int
+    chunks_skipped: int
+    seconds: float
+    files: list = field(default_factory=list)
+
+    @property
+    def runs_per_second(self) -> float:
+        return self.n / self.seconds if self.seconds > 0 else float("nan")
+
+
+def chunk_ranges(n: int, chunk_size: int, done: Iterable[tuple[int, int]] = ()) -> list:
+    """The ranges of [0, n) not covered by ``done``, cut into chunks of ``chunk_size``."""
+    if chunk_size < 1:
+        raise InputError(f"--chunk-size must be a positive integer, got {chunk_size}")
+    covered = sorted(done)
+    gaps, pos = [], 0
+    for a, b in covered:
+        if a > pos:
+            gaps.append((pos, min(a, n)))
+        pos = max(pos, b)
+    if pos < n:
+        gaps.append((pos, n))
+    out = []
+    for a, b in gaps:
+        for s in range(a, b, chunk_size):
+            if s < n:
+                out.append((s, min(b, s + chunk_size, n)))
+    return out
+
+
+def finished_chunks(directory: Path) -> list[tuple[int, int]]:
+    chunks = directory / "chunks"
+    out = []
+    if chunks.is_dir():
+        for p in chunks.iterdir():
+            m = _CHUNK_RE.match(p.name)
+            if m:
+                out.append((int(m.group(1)), int(m.group(2))))
+    return sorted(out)
+
+
+def _chunk_name(kind, a, b):
+    return f"{kind}-{a:010d}-{b:010d}.parquet"
+
+
+def _check_manifest(directory: Path, campaign: Campaign, n: int, chunk_size: int, source: str):
+    from ..io.files import write_json
+    path = directory / "manifest.json"
+    ident = campaign.identity()
+    if path.exists():
+        try:
+            old = json.loads(path.read_text())
+        except (OSError, json.JSONDecodeError) as exc:
+            raise CampaignError(f"{path}: unreadable campaign manifest ({exc}); use another "
+                                "output directory") from None
+        diffs = []
+        if old.get("format") != FORMAT:
+            diffs.append(f"format {old.get('format')!r}, not {FORMAT!r}")
+        if old.get("seed") != campaign.seed:
+            diffs.append(f"seed {old.get('seed')} (now {campaign.seed})")
+        if old.get("campaign") != ident["campaign"]:
+            diffs.append(f"a different dispersion file content ({old.get('dispersions')})")
+        if old.get("aircraft") != ident["aircraft"]:
+            diffs.append(f"a different aircraft ({old.get('aircraft_name')})")
+        if diffs:
+            raise CampaignError(f"{directory} holds another campaign: it was run with "
+                                + "; ".join(diffs) + ". Use another -o directory, or delete "
+                                "it to start over")
+    write_json(path, {**ident, "aircraft_name": campaign.aircraft.name, "dispersions": source,
+                      "n": n, "chunk_size": chunk_size,
+                      "spec": campaign.spec.identity()})
+
+
+def run_campaign(campaign: Campaign, n: int, directory: str | Path, *,
+                 chunk_size: int = DEFAULT_CHUNK_SIZE, executor=None,
+                 progress: Callable[[int, int, float], None] | None = None,
+                 plots: bool = True) -> CampaignResult:
+    """Run samples 0..n-1 of ``campaign`` into ``directory`` (module docstring), skipping
+    the chunks already there.  ``executor`` runs the chunks (default in-process; see
+    :class:`flightdyn.campaign.dask_runner.DaskExecutor`); ``progress(done, n, seconds)``
+    is called after every chunk."""
+    from ..io.files import write_json
+    from ..io.parquet import concatenate, to_table, write_table
+    if not (isinstance(n, int) and n >= 1):
+        raise InputError(f"--n must be a positive integer, got {n!r}")
+    directory = Path(directory)
+    directory.mkdir(parents=True, exist_ok=True)
+    _check_manifest(directory, campaign, n, chunk_size, campaign.spec.source)
+    done = finished_chunks(directory)
+    todo = chunk_ranges(n, chunk_size, done)
+    skipped = sum(1 for a, b in done if a < n)
+    units = column_units(campaign)
+    meta = {"format": FORMAT, "seed": campaign.seed, "aircraft": campaign.aircraft.name,
+            "dispersions": campaign.spec.source}
+    executor = executor or InProcessExecutor()
+    t0 = time.perf_counter()
+    count = sum(min(b, n) - a for a, b in done if a < n)
+    if progress is not None:
+        progress(count, n, 0.0)
+    ran = 0
+    for chunk in executor.run(campaign, todo):
+        a, b = chunk.start, chunk.stop
+        if chunk.histories is not None:
+            write_table(directory / "histories" / _chunk_name("history", a, b),
+                        to_table(chunk.histories, units, meta))
+        write_table(directory / "chunks" / _chunk_name("summary", a, b),
+                    to_table(chunk.columns, units, meta))
+        count += b - a
+        ran += 1
+        if progress is not None:
+            progress(count, n, time.perf_counter() - t0)
+    seconds = time.perf_counter() - t0
+    # Merge, in sample order, checking that every sample is there exactly once.
+    chunks = [c for c in finished_chunks(directory) if c[0] < n]
+    pos = 0
+    for a, b in chunks:
+        if a != pos:
+            raise CampaignError(f"{directory}/chunks: samples {pos}..{a - 1} are missing or "
+                                f"overlap (chunk {a}-{b}); delete the directory and rerun")
+        pos = b
+    if pos < n:
+        raise CampaignError(f"{directory}/chunks: samples {pos}..{n - 1} are missing")
+    summary = directory / "summary.parquet"
+    paths = [directory / "chunks" / _chunk_name("summary", a, b) for a, b in chunks]
+    rows = concatenate(paths, summary,
+                       keep=lambda t: np.asarray(t.column("sample")) < n,
+                       metadata={**meta, "n": n, "units": units})
+    if rows != n:
+        raise CampaignError(f"{summary}: {rows} rows for {n} samples")
+    report, passed, interval = _report(campaign, summary, n, seconds, ran, skipped)
+    files = [summary, write_json(directory / "report.json", report)]
+    if plots:
+        from ..io.campaign_plots import plot_campaign
+        files += plot_campaign(campaign, directory, n)
+    return CampaignResult(directory, summary, n, report["status"], passed, interval, ran,
+                          skipped, seconds, files)
+
+
+def _report(campaign, summary, n, seconds, ran, skipped):
+    import pyarrow.compute as pc
+    from ..io.parquet import read_table
+    spec = campaign.spec
+    cols = ["status", "pass"] + [f"pass_{c.metric}" for c in spec.criteria]
+    t = read_table(summary, columns=cols)
+    status = t.column("status").to_numpy(zero_copy_only=False)
+    names, counts = np.unique(status, return_counts=True)
+    passed = int(pc.sum(t.column("pass")).as_py() or 0)
+    interval = wilson_interval(passed, n)
+    report = {
+        "format": FORMAT, "aircraft": campaign.aircraft.name, "dispersions": spec.source,
+        "seed": campaign.seed, "n": n,
+        "status": {str(k): int(v) for k, v in zip(names, counts)},
+        "passed": passed, "pass_rate": passed / n, "pass_rate_95": list(interval),
+        "criteria": [{"metric": c.metric, "rule": c.describe(),
+                      "unit": OUTPUT_UNITS[OUTPUT_NAMES.index(split_metric(c.metric)[0])],
+                      "passed": int(pc.sum(t.column(f"pass_{c.metric}")).as_py() or 0)}
+                     for c in spec.criteria],
+        "chunks_run": ran, "chunks_skipped": skipped,
+        "seconds_this_run": seconds,
+    }
+    return report, passed, interval
+
+
+__all__ = ["Campaign", "CampaignError", "CampaignResult", "ChunkResult", "InProcessExecutor",
+           "PreparedChunk", "chunk_ranges", "prepare_chunk", "run_campaign", "run_chunk",
+           "simulate_chunk"]

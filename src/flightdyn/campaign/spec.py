@@ -1,0 +1,402 @@
+"""The dispersion file of a Monte Carlo campaign (format: docs/montecarlo.md).
+
+Tables: ``[run]`` (flight condition, duration, time step, trim mode, input signals),
+``[dispersions]`` (parameter -> distribution), ``[noise]`` (sensor noise on recorded
+channels), ``[metrics]`` (channels whose extrema are kept), ``[criteria]`` (pass/fail
+limits on metrics), ``[record]`` (thinned time histories) and ``[plots]``.  Every value is
+SI unless written with a unit ("176ft/s", "2deg"); errors name the file, key and line.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from ..dynamics.batch import OUTPUT_NAMES, OUTPUT_UNITS
+from ..dynamics.state import STATE_NAMES
+from ..errors import InputError, closest
+from ..aircraft.schema import Section, key_lines
+from ..signals import Multistep, Pulse, Step, Sweep, parse_signal
+from .dispersions import APPLY_MODES, DISTRIBUTIONS, Dispersion, Distribution
+from .parameters import catalog, nominal_aircraft_value
+
+TABLES = ("run", "dispersions", "noise", "metrics", "criteria", "record", "plots")
+RUN_KEYS = ("speed", "altitude", "gamma", "bank", "turn_rate", "heading", "duration", "dt",
+            "trim", "inputs")
+TRIM_MODES = ("per_sample", "nominal")
+STATISTICS = ("min", "max", "absmax", "final")
+DEFAULT_METRIC_CHANNELS = ("Vt", "alpha", "beta", "p", "q", "r", "phi", "theta", "h", "n_z")
+DEFAULT_PERCENTILES = (1.0, 5.0, 25.0, 50.0, 75.0, 95.0, 99.0)
+_DIMENSION_OF_UNIT = {"m/s": "speed", "rad/s": "rate", "rad": "angle", "m": "length",
+                      "s": "time", "rad/s^2": "", "m/s^2": "", "g": "", "1": "", "Pa": ""}
+_SPEC_KEYS = ("dist", "mean", "sigma", "low", "high", "apply")
+
+
+def channel_dimension(channel: str) -> str:
+    return _DIMENSION_OF_UNIT.get(OUTPUT_UNITS[OUTPUT_NAMES.index(channel)], "")
+
+
+def metric_names(channels) -> tuple[str, ...]:
+    """The metric columns of a campaign tracking ``channels``: <channel>_<statistic>, and
+    the final value of every state."""
+    names = [f"{c}_{s}" for c in channels for s in STATISTICS]
+    names += [f"{s}_final" for s in STATE_NAMES if f"{s}_final" not in names]
+    return tuple(names)
+
+
+def split_metric(name: str) -> tuple[str, str]:
+    channel, _, stat = name.rpartition("_")
+    return channel, stat
+
+
+@dataclass(frozen=True)
+class Criterion:
+    """Pass when ``low <= metric <= high`` (either bound may be absent)."""
+
+    metric: str
+    low: float = -math.inf
+    high: float = math.inf
+
+    def describe(self) -> str:
+        parts = []
+        if math.isfinite(self.low):
+            parts.append(f">= {self.low:.6g}")
+        if math.isfinite(self.high):
+            parts.append(f"<= {self.high:.6g}")
+        return f"{self.metric} " + " and ".join(parts)
+
+
+@dataclass(frozen=True)
+class CampaignSpec:
+    """A parsed dispersion file (SI)."""
+
+    speed: float
+    altitude: float = 0.0
+    gamma: float | None = None
+    bank: float | None = None
+    turn_rate: float | None = None
+    heading: float = 0.0
+    duration: float = 10.0
+    dt: float = 0.01
+    trim: str = "per_sample"
+    inputs: tuple[str, ...] = ()
+    dispersions: tuple[Dispersion, ...] = ()
+    noise: tuple[tuple[str, float], ...] = ()
+    metric_channels: tuple[str, ...] = DEFAULT_METRIC_CHANNELS
+    criteria: tuple[Criterion, ...] = ()
+    record_channels: tuple[str, ...] = ()
+    record_every: int = 1
+    envelopes: tuple[str, ...] = ()
+    histograms: tuple[str, ...] = ()
+    percentiles: tuple[float, ...] = DEFAULT_PERCENTILES
+    source: str = ""
+    signals: tuple = field(default=(), compare=False, repr=False)
+
+    @property
+    def n_steps(self) -> int:
+        return int(round(self.duration / self.dt))
+
+    @property
+    def metrics(self) -> tuple[str, ...]:
+        return metric_names(self.metric_channels)
+
+    @property
+    def n_record_rows(self) -> int:
+        return self.n_steps // self.record_every + 1 if self.record_channels else 0
+
+    def identity(self) -> dict:
+        """Everything that determines the results (for the campaign manifest)."""
+        return {
+            "condition": {"speed": self.speed, "altitude": self.altitude, "gamma": self.gamma,
+                          "bank": self.bank, "turn_rate": self.turn_rate,
+                          "heading": self.heading},
+            "duration": self.duration, "dt": self.dt, "trim": self.trim,
+            "inputs": list(self.inputs),
+            "dispersions": [d.identity() for d in self.dispersions],
+            "noise": [list(n) for n in self.noise],
+            "metric_channels": list(self.metric_channels),
+            "criteria": [[c.metric, c.low if math.isfinite(c.low) else None,
+                          c.high if math.isfinite(c.high) else None] for c in self.criteria],
+            "record": {"channels": list(self.record_channels), "every": self.record_every},
+        }
+
+
+def input_fields(signal) -> tuple[str, ...]:
+    """Which fields of an input signal a campaign can disperse."""
+    if isinstance(signal, Step):
+        return ("amp", "start")
+    if isinstance(signal, (Pulse, Multistep)):
+        return ("amp", "start", "width")
+    if isinstance(signal, Sweep):
+        return ("amp",)
+    return ()
+
+
+def load_campaign(path: str | Path, aircraft) -> CampaignSpec:
+    """Read and check a dispersion file for ``aircraft``."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise InputError("dispersion file not found", file=str(path)) from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError(f"cannot read dispersion file: {exc}", file=str(path)) from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise InputError(f"not valid TOML: {exc}", file=str(path)) from None
+    return parse_campaign(data, aircraft, file=str(path), lines=key_lines(text))
+
+
+def parse_campaign(data: dict, aircraft, *, file: str = "<dispersions>",
+                   lines: dict | None = None) -> CampaignSpec:
+    lines = lines or {}
+    top = Section(data, "", file=file, lines=lines)
+    for key in data:
+        if key not in TABLES:
+            raise InputError(f"unknown table [{key}]{closest(key, TABLES)}; tables are "
+                             f"{', '.join(TABLES)}", file=file, key=key, line=lines.get(key))
+
+    def sub(name):
+        return Section(data.get(name, {}), name, file=file, lines=lines)
+
+    run = sub("run")
+    run.check_unknown(RUN_KEYS)
+    speed = run.number("speed", required=True, dimension="speed", positive=True)
+    altitude = run.number("altitude", default=0.0, dimension="length")
+    gamma = run.number("gamma", dimension="angle")
+    bank = run.number("bank", dimension="angle")
+    turn_rate = run.number("turn_rate", dimension="rate")
+    heading = run.number("heading", default=0.0, dimension="angle")
+    duration = run.number("duration", default=10.0, dimension="time", positive=True)
+    dt = run.number("dt", default=0.01, dimension="time", positive=True)
+    n_steps = int(round(duration / dt))
+    if abs(n_steps * dt - duration) > 1e-9 * max(1.0, duration):
+        raise run.error("duration", f"duration {duration} s is not a whole number of steps "
+                                    f"of dt = {dt} s")
+    trim_mode = run.string("trim", default="per_sample", choices=TRIM_MODES)
+    inputs = run.data.get("inputs", [])
+    if not isinstance(inputs, list) or not all(isinstance(s, str) for s in inputs):
+        raise run.error("inputs", "'inputs' must be a list of signal strings, e.g. "
+                                  "[\"doublet:de:amp=2deg,start=1,width=1\"]")
+    signals = []
+    for text in inputs:
+        try:
+            signals.append(parse_signal(text))
+        except InputError as exc:
+            raise run.error("inputs", exc.reason) from None
+    fields = {i + 1: input_fields(s) for i, s in enumerate(signals)}
+    params = catalog(aircraft, fields)
+
+    dispersions = tuple(_dispersions(sub("dispersions"), params, signals, aircraft))
+    for d in dispersions:
+        if (trim_mode == "nominal" and d.name.startswith("condition.")
+                and d.name not in ("condition.speed", "condition.altitude")):
+            raise _at(sub("dispersions"), d.name, f"'{d.name}' changes the trim condition: "
+                                                  "it needs [run] trim = \"per_sample\" (with "
+                                                  "the nominal trim only speed and altitude "
+                                                  "are dispersed)")
+        if d.name == "condition.gamma" and gamma is None:
+            raise _at(sub("dispersions"), d.name, "'condition.gamma' needs a flight-path "
+                                                  "angle in [run] (gamma = ...)")
+        if d.name in ("condition.bank", "condition.turn_rate"):
+            given = bank if d.name == "condition.bank" else turn_rate
+            if given is None:
+                raise _at(sub("dispersions"), d.name,
+                          f"'{d.name}' needs [run] {d.name.split('.')[1]} = ...")
+
+    noise_sec = sub("noise")
+    noise_sec.check_unknown(OUTPUT_NAMES)
+    noise = tuple((c, noise_sec.number(c, dimension=channel_dimension(c), nonnegative=True))
+                  for c in noise_sec.data)
+
+    metrics_sec = sub("metrics")
+    metrics_sec.check_unknown(("channels",))
+    channels = list(_channel_list(metrics_sec, "channels", DEFAULT_METRIC_CHANNELS))
+
+    crit_sec = sub("criteria")
+    criteria = []
+    for name in crit_sec.data:
+        channel, stat = split_metric(name)
+        if channel not in OUTPUT_NAMES or stat not in STATISTICS:
+            valid = [f"{c}_{s}" for c in OUTPUT_NAMES for s in STATISTICS]
+            raise crit_sec.error(name, f"unknown metric '{name}'{closest(name, valid)}; a "
+                                       "metric is <channel>_<min|max|absmax|final>, e.g. "
+                                       "alpha_max, n_z_min, phi_absmax, h_final")
+        c = Section(crit_sec.data[name], f"criteria.{name}", file=file, lines=lines)
+        c.check_unknown(("min", "max"))
+        dim = channel_dimension(channel)
+        low = c.number("min", dimension=dim)
+        high = c.number("max", dimension=dim)
+        if low is None and high is None:
+            raise crit_sec.error(name, f"criterion '{name}' needs min = ... and/or max = ...")
+        if low is not None and high is not None and not low <= high:
+            raise crit_sec.error(name, f"criterion '{name}': min must not exceed max")
+        criteria.append(Criterion(name, -math.inf if low is None else low,
+                                  math.inf if high is None else high))
+        if channel not in channels:
+            channels.append(channel)
+
+    rec = sub("record")
+    rec.check_unknown(("channels", "every"))
+    record_channels = tuple(_channel_list(rec, "channels", ()))
+    every = rec.data.get("every", 1)
+    if isinstance(every, bool) or not isinstance(every, int) or every < 1:
+        raise rec.error("every", f"'every' must be a positive integer (keep every N-th step), "
+                                 f"got {every!r}")
+    for c, _ in noise:
+        if c not in record_channels:
+            raise noise_sec.error(c, f"noise on '{c}' needs the channel in [record] channels "
+                                     "(sensor noise is added to the recorded time histories)")
+
+    plots = sub("plots")
+    plots.check_unknown(("envelopes", "histograms", "percentiles"))
+    envelopes = tuple(_channel_list(plots, "envelopes", record_channels))
+    for c in envelopes:
+        if c not in record_channels:
+            raise plots.error("envelopes", f"envelope of '{c}' needs the channel in [record] "
+                                           "channels")
+    all_metrics = metric_names(channels)
+    default_hist = tuple(dict.fromkeys(c.metric for c in criteria))
+    histograms = plots.data.get("histograms", list(default_hist))
+    if not isinstance(histograms, list) or not all(isinstance(h, str) for h in histograms):
+        raise plots.error("histograms", "'histograms' must be a list of metric names")
+    for h in histograms:
+        channel, stat = split_metric(h)
+        if channel in OUTPUT_NAMES and stat in STATISTICS and channel not in channels:
+            channels.append(channel)
+            all_metrics = metric_names(channels)
+        if h not in all_metrics:
+            raise plots.error("histograms", f"unknown metric '{h}'{closest(h, all_metrics)}")
+    pct = plots.data.get("percentiles", list(DEFAULT_PERCENTILES))
+    if (not isinstance(pct, list) or not pct
+            or not all(isinstance(p, (int, float)) and not isinstance(p, bool) and 0 <= p <= 100
+                       for p in pct)):
+        raise plots.error("percentiles", "'percentiles' must be a list of numbers in [0, 100]")
+
+    return CampaignSpec(speed=speed, altitude=altitude, gamma=gamma, bank=bank,
+                        turn_rate=turn_rate, heading=heading, duration=duration, dt=dt,
+                        trim=trim_mode, inputs=tuple(inputs), dispersions=dispersions,
+                        noise=noise, metric_channels=tuple(channels), criteria=tuple(criteria),
+                        record_channels=record_channels, record_every=every,
+                        envelopes=envelopes, histograms=tuple(histograms),
+                        percentiles=tuple(sorted(float(p) for p in pct)), source=file,
+                        signals=tuple(signals))
+
+
+def _channel_list(sec, key, default):
+    value = sec.data.get(key, list(default))
+    if not isinstance(value, list) or not all(isinstance(v, str) for v in value):
+        raise sec.error(key, f"'{key}' must be a list of channel names")
+    for v in value:
+        if v not in OUTPUT_NAMES:
+            raise sec.error(key, f"unknown channel '{v}'{closest(v, OUTPUT_NAMES)}; channels "
+                                 f"are {', '.join(OUTPUT_NAMES)}")
+    return tuple(dict.fromkeys(value))
+
+
+def _at(sec, name, reason):
+    return InputError(reason, file=sec.file, key=f"dispersions.{name}",
+                      line=sec.lines.get(f"dispersions.{name}", sec.lines.get("dispersions")))
+
+
+def _flatten(data, prefix=""):
+    """Nested tables of [dispersions] -> dotted name -> spec table (a table with 'dist',
+    or any non-table value, is a leaf)."""
+    for key, value in data.items():
+        name = f"{prefix}{key}"
+        if isinstance(value, dict) and "dist" not in value and value and all(
+                isinstance(v, dict) for v in value.values()):
+            yield from _flatten(value, name + ".")
+        else:
+            yield name, value
+
+
+def _dispersions(sec, params, signals, aircraft):
+    seen = set()
+    for name, raw in _flatten(sec.data):
+        if name not in params:
+            raise _at(sec, name, f"unknown parameter '{name}'{closest(name, params)}; see "
+                                 "docs/montecarlo.md for the parameter names")
+        if name in seen:
+            raise _at(sec, name, f"parameter '{name}' is dispersed twice")
+        seen.add(name)
+        if not isinstance(raw, dict):
+            raise _at(sec, name, f"'{name}' must be a table like {{ dist = \"normal\", "
+                                 f"sigma = ... }}, got {raw!r}")
+        s = Section(raw, f"dispersions.{name}", file=sec.file, lines=sec.lines)
+        if "dist" not in raw:
+            raise s.error(None, f"'{name}' needs dist = one of {', '.join(DISTRIBUTIONS)}")
+        for key in raw:
+            if key not in _SPEC_KEYS:
+                raise s.error(key, f"unknown key '{key}' in the distribution of '{name}'"
+                                   f"{closest(key, _SPEC_KEYS)}; keys are {', '.join(_SPEC_KEYS)}")
+        kind = raw["dist"]
+        if not isinstance(kind, str) or kind not in DISTRIBUTIONS:
+            raise s.error("dist", f"unknown distribution {kind!r}{closest(str(kind), DISTRIBUTIONS)}"
+                                  f"; use one of {', '.join(DISTRIBUTIONS)}")
+        apply = s.string("apply", default="offset", choices=APPLY_MODES)
+        p = params[name]
+        dim = p.dimension
+        if dim == "amp":
+            index = int(name.split(".")[1])
+            dim = "" if signals[index - 1].channel == "dT" else "angle"
+        if apply == "scale":
+            dim = ""
+        allowed = {"normal": ("mean", "sigma"), "uniform": ("low", "high"),
+                   "truncnormal": ("mean", "sigma", "low", "high")}[kind]
+        for key in ("mean", "sigma", "low", "high"):
+            if key in raw and key not in allowed:
+                hint = " (use truncnormal for a bounded normal)" if kind == "normal" else ""
+                raise s.error(key, f"a {kind} distribution takes {', '.join(allowed)}, not "
+                                   f"'{key}'{hint}")
+        default_mean = 1.0 if apply == "scale" else 0.0
+        mean = s.number("mean", dimension=dim)
+        if mean is None:
+            if apply == "value" and kind != "uniform":
+                raise s.error("mean", f"'{name}' with apply = \"value\" needs a mean")
+            mean = default_mean
+        sigma = low = high = None
+        if kind in ("normal", "truncnormal"):
+            if "sigma" not in raw:
+                raise s.error("sigma", f"a {kind} distribution needs sigma (the standard "
+                                       "deviation)")
+            sigma = s.number("sigma", dimension=dim)
+            if not sigma >= 0.0:
+                raise s.error("sigma", f"sigma of '{name}' must be >= 0 (a standard "
+                                       f"deviation), got {raw['sigma']!r}")
+        if kind in ("uniform", "truncnormal"):
+            for key in ("low", "high"):
+                if key not in raw:
+                    raise s.error(key, f"a {kind} distribution needs low and high")
+            low, high = s.number("low", dimension=dim), s.number("high", dimension=dim)
+            if not low < high:
+                raise s.error("low", f"'{name}': low must be below high, got low = "
+                                     f"{raw['low']!r}, high = {raw['high']!r}")
+        dist = Distribution(kind, mean=mean, sigma=sigma or 0.0,
+                            low=-math.inf if low is None else low,
+                            high=math.inf if high is None else high)
+        if kind == "truncnormal" and dist.sigma > 0.0 and dist.probability_inside() < 1e-9:
+            raise s.error("low", f"'{name}': [low, high] holds almost none of the normal's "
+                                 f"probability (mean {mean:.6g}, sigma {dist.sigma:.6g})")
+        if apply == "scale" and name.split(".")[0] in ("mass", "propulsion", "aero", "sensors"):
+            nominal = nominal_aircraft_value(aircraft, name)
+            if _all_zero(nominal):
+                raise s.error("apply", f"'{name}' is 0 in {aircraft.name}: scaling it does "
+                                       "nothing; use apply = \"offset\"")
+        if apply == "value" and name.startswith("aero.") and not _scalar(
+                nominal_aircraft_value(aircraft, name)):
+            raise s.error("apply", f"'{name}' is a table: use apply = \"scale\" or \"offset\"")
+        yield Dispersion(name, dist, apply, params[name].unit)
+
+
+def _all_zero(v):
+    import numpy as np
+    return bool(np.all(np.asarray(v) == 0.0))
+
+
+def _scalar(v):
+    import numpy as np
+    return np.ndim(v) == 0

@@ -67,8 +67,11 @@ def test_console_script_demo_runs_from_a_fresh_process(tmp_path):
     proc = subprocess.run([sys.executable, "-m", "flightdyn.cli", "demo", "-o", str(tmp_path)],
                           capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr
-    for name in ("trim.json", "navion_doublets.csv", "navion_doublets.json", "navion_doublets.png"):
+    for name in ("trim.json", "navion_doublets.csv", "navion_doublets.json", "navion_doublets.png",
+                 "modes.json"):
         assert (tmp_path / name).stat().st_size > 0
         assert str(tmp_path / name) in proc.stdout
     trim = json.loads((tmp_path / "trim.json").read_text())
     assert trim["condition"]["speed"] == pytest.approx(176 * FT)
+    names = [m["name"] for m in json.loads((tmp_path / "modes.json").read_text())["modes"]]
+    assert sorted(names) == ["dutch_roll", "phugoid", "roll", "short_period", "spiral"]

@@ -90,9 +90,116 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-o", "--output", default="out/simulate", metavar="DIR")
     p.add_argument("--plot", action="store_true", help="also write a PNG time-history plot")
 
-    p = sub.add_parser("demo", help="trim and simulate the bundled Navion")
+    p = sub.add_parser("demo", help="trim, analyse and simulate the bundled Navion")
     p.add_argument("-o", "--output", default="out/demo", metavar="DIR")
+
+    _add_linear_parsers(sub)
+    _add_montecarlo_parser(sub)
+    _add_avl_parsers(sub)
     return ap
+
+
+def _add_avl_parsers(sub):
+    """avl-derivatives, tabulate (docs/avl.md)."""
+    p = sub.add_parser("avl-derivatives", help="AVL's stability and control derivatives "
+                                               "(per surface) at a flow condition or a trim",
+                       description="AVL's own stability and control derivatives of GEOMETRY at "
+                                   "--alpha/--beta/--mach, or (aircraft files) at the trim the "
+                                   "trim flags give; stability axes, per rad (docs/avl.md).")
+    p.add_argument("geometry", metavar="GEOMETRY",
+                   help="an AVL .avl file, an aircraft file with [aero] model = \"avl\", or a "
+                        "bundled aircraft name (lightplane)")
+    p.add_argument("--alpha", type=_quantity("angle", "--alpha"),
+                   help="angle of attack (default 0), e.g. 3deg")
+    p.add_argument("--beta", type=_quantity("angle", "--beta"), default=0.0,
+                   help="sideslip (default 0), e.g. 2deg")
+    p.add_argument("--mach", type=float, help="Mach number for AVL's Prandtl-Glauert "
+                   "correction (default: the aircraft file's, or the .avl header's)")
+    p.add_argument("--controls", default="", metavar="K=V,...",
+                   help="deflections: AVL control names for a .avl file (elevator=-2deg), "
+                        "da/de/dr for an aircraft file")
+    p.add_argument("--mass", metavar="FILE.mass",
+                   help=".avl files: take moments about this AVL mass file's CG")
+    _add_trim_flags(p, required=False)
+    p.add_argument("--json", action="store_true", help="machine-readable output (docs/avl.md)")
+
+    p = sub.add_parser("tabulate", help="sweep an AVL aircraft into a table aircraft file",
+                       description="Sweep the AVL model of FILE over its [aero.sweep] grid "
+                                   "(cached) and write TABLE.toml (an aircraft file with "
+                                   "[aero] model = \"tables\"), TABLE.csv (its tables) and "
+                                   "TABLE_surfaces.csv (per-AVL-control derivatives).")
+    _add_aircraft(p)
+    p.add_argument("--out", required=True, metavar="TABLE", help="output path stem")
+
+
+def _add_montecarlo_parser(sub):
+    """montecarlo (docs/montecarlo.md)."""
+    p = sub.add_parser("montecarlo", help="dispersion campaign over the batch kernel",
+                       description="Monte Carlo campaign of FILE with the distributions of a "
+                                   "dispersion file (docs/montecarlo.md). Rerunning the same "
+                                   "command resumes an interrupted campaign.")
+    _add_aircraft(p)
+    p.add_argument("--dispersions", required=True, metavar="D.toml",
+                   help="dispersion file: run condition, distributions, criteria, outputs")
+    p.add_argument("--n", type=int, required=True, metavar="N", help="number of runs")
+    p.add_argument("--seed", type=int, default=0, help="random seed (default 0); results "
+                   "depend only on the seed, never on chunking or workers")
+    p.add_argument("-o", "--output", default="out/montecarlo", metavar="DIR")
+    where = p.add_mutually_exclusive_group()
+    where.add_argument("--scheduler", metavar="tcp://HOST:PORT",
+                       help="run the chunks on an existing Dask cluster")
+    where.add_argument("--workers", type=int, metavar="N",
+                       help="run the chunks on a local Dask cluster of N worker processes "
+                            "(default: in this process, over all cores)")
+    p.add_argument("--chunk-size", type=int, default=1000, metavar="K",
+                   help="runs per chunk (default 1000): the unit of work, of progress and of "
+                        "resuming")
+    p.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
+
+
+def _add_linear_parsers(sub):
+    """linearize, modes, compare (docs/linear-models.md)."""
+    trim_or_file = ("without trim flags the file's [linear_model] table is used; with them "
+                    "the aircraft is trimmed and linearized")
+    p = sub.add_parser("linearize", help="the document's linear models at a trim",
+                       description=f"Linear model of FILE; {trim_or_file}.")
+    _add_aircraft(p)
+    _add_trim_flags(p, required=False)
+    p.add_argument("--form", default="descriptor",
+                   choices=("descriptor", "explicit", "small-angle", "nonlinear-angles"),
+                   help="section 4 descriptor (default), its explicit form, section 6 "
+                        "small-angle, or section 5 without small angles")
+    p.add_argument("--route", choices=("analytic", "exact"), default=None,
+                   help="derivatives from the closed forms (stability-derivative models) or "
+                        "exact linearization of the nonlinear model (default)")
+    p.add_argument("--kinematics", choices=("document", "exact"), default="document",
+                   help="kinematic rows: the document's unit rows, or exact for any reference")
+    p.add_argument("--axes", choices=("stability", "body"), default="stability")
+    p.add_argument("--explicit", action="store_true", help="explicit form (E = I, H = 0)")
+    p.add_argument("--vane-outputs", action="store_true",
+                   help="small-angle form: add alpha, beta (vane) and Vt outputs")
+    p.add_argument("--format", choices=("json", "mat", "csv"), default="json")
+    p.add_argument("-o", "--output", metavar="PATH", help="file to write (default: stdout; "
+                                                          ".mat needs a file)")
+
+    p = sub.add_parser("modes", help="short period, phugoid, Dutch roll, roll and spiral modes",
+                       description=f"Modes of FILE; {trim_or_file}.")
+    _add_aircraft(p)
+    _add_trim_flags(p, required=False)
+    p.add_argument("--route", choices=("analytic", "exact"), default=None)
+    p.add_argument("--json", action="store_true", help="machine-readable output")
+
+    p = sub.add_parser("compare", help="nonlinear vs. section 5 vs. section 6 responses")
+    _add_aircraft(p)
+    _add_trim_flags(p)
+    p.add_argument("--input", action="append", required=True, metavar="SIGNAL",
+                   help='e.g. "doublet:de:amp=2deg,start=1,width=1" (repeatable)')
+    p.add_argument("--duration", type=_quantity("time", "--duration"), default=10.0)
+    p.add_argument("--dt", type=_quantity("time", "--dt"), default=0.01)
+    p.add_argument("--atmosphere", choices=("isa", "frozen"), default="isa",
+                   help="nonlinear run: ISA (default) or frozen at the trim altitude (the "
+                        "linear models hold no density gradient)")
+    p.add_argument("-o", "--output", default="out/compare", metavar="DIR")
 
 
 # -- commands --------------------------------------------------------------------------
@@ -145,16 +252,9 @@ def cmd_trim(args):
 
 
 def _keyvals(text, flag, names, dims):
-    out = {}
-    for item in filter(None, (s.strip() for s in text.split(","))):
-        key, eq, value = item.partition("=")
-        key = key.strip()
-        if not eq or key not in names:
-            from .errors import closest
-            raise InputError(f"{flag}: unknown or malformed entry '{item}'{closest(key, names)}; "
-                             f"names are {', '.join(names)}")
-        out[key] = parse_quantity(value, dims[key], what=f"{key} in {flag}")
-    return out
+    from .units import parse_assignments
+    return {k: parse_quantity(v, dims[k], what=f"{k} in {flag}")
+            for k, v in parse_assignments(text, names, what=flag).items()}
 
 
 def _start(args, ac):
@@ -253,15 +353,318 @@ def cmd_demo(args):
     written += list(write_time_history(res, out / "navion_doublets.csv"))
     written.append(plot_time_history(res, out / "navion_doublets.png",
                                      title="Navion, 176 ft/s, sea level: elevator and aileron doublets"))
+    from .linear import dimensional_derivatives, modes
+    found = modes(dimensional_derivatives(tp))
+    written.append(write_json(out / "modes.json", {"modes": [m.as_dict() for m in found]}))
     print(f"Navion trimmed at 176 ft/s, sea level: alpha = {math.degrees(tp.alpha):.4f} deg, "
           f"de = {math.degrees(tp.controls[1]):.4f} deg, dT = {tp.controls[3]:.4f}")
+    for m in found:
+        d = m.as_dict()
+        re, im = d["eigenvalue"]
+        extra = (f"wn {d['wn']:.4f} rad/s, zeta {d['zeta']:.4f}" if d["wn"] is not None
+                 else f"time constant {d['time_constant']:.4g} s")
+        print(f"  {d['name']:<13} {re:+.4f} {im:+.4f}j   {extra}")
     print(f"simulated 30 s of elevator and aileron doublets; results in {out}/:")
     for p in written:
         print(f"  {p}")
 
 
+def _linear_source(args):
+    """A derivative set: the file's [linear_model] without trim flags, else the trim."""
+    from .aircraft.loader import FileHead
+    from .bundled import resolve_aircraft
+    from .linear import dimensional_derivatives, load_linear_model
+    path = resolve_aircraft(args.aircraft)
+    if args.speed is None:
+        if "linear_model" not in FileHead(path).data:
+            raise InputError(f"{path} has no [linear_model] table: give trim flags (--speed "
+                             "...) to linearize the aircraft at a trim")
+        if args.route is not None:
+            raise InputError("--route applies to a trim; this file's [linear_model] gives the "
+                             "derivatives directly (add --speed to trim instead)")
+        return load_linear_model(path)
+    from .trim import trim
+    _announce_compile()
+    return dimensional_derivatives(trim(_load(args.aircraft), _condition(args)),
+                                   route=args.route or "exact")
+
+
+def cmd_linearize(args):
+    from .io.files import atomic_path, write_json, write_text
+    from .linear import csv_text, linearize, mat_dict, to_dict
+    model = linearize(_linear_source(args), form=args.form, kinematics=args.kinematics,
+                      axes=args.axes, vane_outputs=args.vane_outputs)
+    if args.explicit:
+        if args.form == "nonlinear-angles":
+            raise InputError("--explicit: the section 5 model is nonlinear; it has no "
+                             "explicit linear form (use --form small-angle)")
+        model = model.explicit()
+    if args.format == "mat":
+        if not args.output:
+            raise InputError("--format mat needs -o PATH")
+        from scipy.io import savemat
+        with atomic_path(args.output) as tmp, open(tmp, "wb") as fh:
+            savemat(fh, mat_dict(model), oned_as="column")
+        print(f"wrote {args.output}")
+        return
+    if args.format == "csv":
+        text = csv_text(model)
+        if args.output:
+            write_text(args.output, text)
+            print(f"wrote {args.output}")
+        else:
+            print(text, end="")
+        return
+    if args.output:
+        write_json(args.output, to_dict(model))
+        print(f"wrote {args.output}")
+    else:
+        print(json.dumps(to_dict(model), indent=2))
+
+
+def _fmt(value, spec=".5g"):
+    return "-" if value is None else format(value, spec)
+
+
+def cmd_modes(args):
+    from .linear import modes
+    d = _linear_source(args)
+    found = modes(d)
+    if args.json:
+        print(json.dumps({"aircraft": d.name, "route": d.route,
+                          "reference": d.reference.as_dict(),
+                          "modes": [m.as_dict() for m in found]}, indent=2))
+        return
+    ref = d.reference
+    print(f"{d.name}: modes about Vt0 = {ref.vt:.6g} m/s ({d.route} derivatives, "
+          f"{d.metadata.get('axes_in_file', ref.axes)} axes)")
+    print(f"  {'mode':14s} {'eigenvalue':>24s} {'wn rad/s':>9s} {'zeta':>8s} {'period s':>9s} "
+          f"{'T s':>9s} {'t_half s':>9s} {'t_double s':>10s}")
+    for m in found:
+        lam = f"{m.eigenvalue.real:.5g} {'+' if m.eigenvalue.imag >= 0 else '-'} " \
+              f"{abs(m.eigenvalue.imag):.5g}j"
+        print(f"  {m.name:14s} {lam:>24s} {_fmt(m.wn):>9s} {_fmt(m.zeta):>8s} "
+              f"{_fmt(m.period):>9s} {_fmt(m.time_constant):>9s} {_fmt(m.time_to_half):>9s} "
+              f"{_fmt(m.time_to_double):>10s}")
+
+
+def cmd_compare(args):
+    from .io.files import write_json, write_text
+    from .io.plots import plot_time_history
+    from .io.timehistory import write_time_history
+    from .linear import compare_formulations
+    from .signals import parse_signal
+    from .simulate import RK4, TimeHistory, simulate
+    from .trim import trim
+    ac = _load(args.aircraft)
+    inputs = [parse_signal(s) for s in args.input]
+    _announce_compile()
+    tp = trim(ac, _condition(args))
+    nonlinear = simulate(ac, tp, inputs, args.duration, integrator=RK4(dt=args.dt),
+                         atmosphere=args.atmosphere)
+    cmp = compare_formulations(nonlinear, tp, inputs)
+    out = Path(args.output)
+    names, units, data = cmp.columns()
+    history = TimeHistory(cmp.time, names, units, data,
+                          {**cmp.metadata, "atmosphere": args.atmosphere})
+    table = cmp.table()
+    csv_path, meta_path = write_time_history(history, out / "compare.csv")
+    png = plot_time_history(history, out / "compare.png", panels=cmp.panels(active=True),
+                            title=f"{ac.name}: nonlinear, section 5, section 6")
+    keys = ("channel", "unit", "nonlinear_peak", "nonlinear_angles_max_error",
+            "nonlinear_angles_relative", "small_angle_max_error", "small_angle_relative")
+    rows = [",".join(keys)] + [",".join("" if r[k] is None else str(r[k]) for k in keys)
+                               for r in table]
+    written = [csv_path, meta_path, png,
+               write_text(out / "differences.csv", "\n".join(rows) + "\n"),
+               write_json(out / "differences.json", {"aircraft": ac.name, "rows": table,
+                                                      "metadata": history.metadata})]
+    if nonlinear.message:
+        print(f"flightdyn: warning: {nonlinear.message}", file=sys.stderr)
+    print(f"{ac.name}: largest differences from the nonlinear response ({args.atmosphere} "
+          f"atmosphere, {len(cmp.time)} samples)")
+    print(f"  {'channel':8s} {'unit':7s} {'nonlinear peak':>15s} {'section 5':>12s} "
+          f"{'(rel)':>8s} {'section 6':>12s} {'(rel)':>8s}")
+    for r in table:
+        if r["nonlinear_peak"] == 0.0:
+            continue
+        rel5 = _fmt(r["nonlinear_angles_relative"], ".2%")
+        rel6 = _fmt(r["small_angle_relative"], ".2%")
+        print(f"  {r['channel']:8s} {r['unit']:7s} {r['nonlinear_peak']:15.5g} "
+              f"{r['nonlinear_angles_max_error']:12.4g} {rel5:>8s} "
+              f"{r['small_angle_max_error']:12.4g} {rel6:>8s}")
+    print("wrote:")
+    for path in written:
+        print(f"  {path}")
+
+
+def _campaign_progress():
+    """Progress bar with runs/s on a terminal, a line every 10 % otherwise."""
+    import time
+    state = {"first": None, "t0": time.perf_counter(), "shown": -1}
+    tty = sys.stderr.isatty()
+
+    def show(done, total, seconds):
+        if state["first"] is None:
+            state["first"] = done
+            if done:
+                print(f"resuming: {done} of {total} runs already done", file=sys.stderr)
+        new = done - state["first"]
+        rate = new / seconds if seconds > 0 else 0.0
+        eta = (total - done) / rate if rate > 0 else float("nan")
+        frac = done / total
+        text = (f"{done}/{total} runs  {rate:,.0f} runs/s"
+                + (f"  ETA {eta:.0f} s" if eta == eta and done < total else ""))
+        if tty:
+            n = int(30 * frac)
+            print(f"\r  [{'#' * n}{'.' * (30 - n)}] {100 * frac:5.1f} %  {text}   ", end="",
+                  file=sys.stderr, flush=True)
+            if done >= total:
+                print(file=sys.stderr)
+        elif int(10 * frac) > state["shown"]:
+            state["shown"] = int(10 * frac)
+            print(f"  {100 * frac:5.1f} %  {text}", file=sys.stderr, flush=True)
+    return show
+
+
+def cmd_montecarlo(args):
+    from .campaign import Campaign, DaskExecutor, load_campaign, run_campaign
+    ac = _load(args.aircraft)
+    spec = load_campaign(args.dispersions, ac)
+    _announce_compile()
+    from ._jit import CACHE_DIR
+    if not any(CACHE_DIR.rglob("batch.batch_parallel-*.nbi")):
+        print("compiling the batch kernel, first run only (cached afterwards) ...",
+              file=sys.stderr, flush=True)
+    campaign = Campaign.create(ac, spec, seed=args.seed)
+    common = dict(chunk_size=args.chunk_size, progress=_campaign_progress(),
+                  plots=not args.no_plots)
+    if args.scheduler or args.workers:
+        with DaskExecutor(scheduler=args.scheduler, workers=args.workers) as ex:
+            res = run_campaign(campaign, args.n, args.output, executor=ex, **common)
+    else:
+        res = run_campaign(campaign, args.n, args.output, **common)
+    lo, hi = res.pass_interval
+    counts = ", ".join(f"{v} {k}" for k, v in sorted(res.counts.items()))
+    print(f"{ac.name}: {res.n} runs ({counts}) in {res.seconds:.1f} s"
+          + (f", {res.chunks_skipped} chunks resumed" if res.chunks_skipped else ""))
+    print(f"  passed {res.passed} of {res.n} = {100 * res.passed / res.n:.2f} % "
+          f"(95 % interval {100 * lo:.2f} .. {100 * hi:.2f} %)")
+    print(f"results in {res.directory}/:")
+    for f in res.files:
+        print(f"  {f}")
+
+
+def cmd_avl_derivatives(args):
+    from .aero.avl import AvlGeometry, AvlSession, read_mass_file
+    from .aero.avl_model import avl_derivatives, avl_model_of
+    from .bundled import resolve_aircraft
+    path = resolve_aircraft(args.geometry)
+    if args.alpha is not None and args.speed is not None:
+        raise InputError("give --alpha (a flow condition) or --speed (a trim), not both")
+    angle = {"da": "angle", "de": "angle", "dr": "angle"}
+    if path.suffix.lower() == ".avl":
+        if args.speed is not None:
+            raise InputError("--speed trims an aircraft: give an aircraft file with [aero] "
+                             "model = \"avl\" (it has the mass), or --alpha for a .avl file")
+        geometry = AvlGeometry.from_file(path, args.mass)
+        ref = read_mass_file(args.mass).cg if args.mass else None
+        names = geometry.control_names
+        deflections = _keyvals(args.controls, "--controls", names, dict.fromkeys(names, "angle"))
+        report = avl_derivatives(AvlSession(geometry, moment_ref=ref), args.alpha or 0.0,
+                                 args.beta, mach=args.mach, deflections=deflections)
+    else:
+        if args.mass:
+            raise InputError("--mass applies to a .avl file; an aircraft file names its "
+                             "mass_file in [aero]")
+        ac = _load(path)
+        model = avl_model_of(ac.aero)
+        if model is None:
+            raise InputError(f"{path}: avl-derivatives needs [aero] model = \"avl\" (this "
+                             f"aircraft has {ac.aero.describe()})")
+        condition, mach = None, args.mach
+        if args.speed is not None:
+            from .trim import trim
+            _announce_compile()
+            tp = trim(ac, _condition(args))
+            alpha, beta, controls = tp.alpha, tp.beta, tp.controls[:3]
+            if mach is None and model.mach == "flight":
+                mach = tp.details["mach"]
+            condition = {"kind": tp.condition.kind, "speed": tp.condition.speed,
+                         "altitude": tp.condition.altitude,
+                         **dict(zip(("da", "de", "dr", "dT"), map(float, tp.controls))),
+                         "theta": tp.details["theta"], "phi": tp.details["phi"]}
+        else:
+            c = _keyvals(args.controls, "--controls", tuple(angle), angle)
+            alpha, beta = args.alpha or 0.0, args.beta
+            controls = tuple(c.get(k, 0.0) for k in angle)
+        report = avl_derivatives(model, alpha, beta, mach=mach, controls=controls,
+                                 condition=condition)
+    if args.json:
+        print(json.dumps(report, indent=2))
+        return
+    _print_avl_report(report)
+
+
+def _print_avl_report(r):
+    deg = math.degrees
+    g, c = r["geometry"], r["condition"]
+    print(f"AVL derivatives of {Path(g['file']).name} (sha256 {g['sha256'][:12]}), moments "
+          f"about ({', '.join(f'{v:.4g}' for v in g['moment_ref'])}) m, AVL axes")
+    deflected = ", ".join(f"{k} {deg(v):.4g} deg" for k, v in c["deflections"].items())
+    print(f"  alpha {deg(c['alpha']):.5g} deg, beta {deg(c['beta']):.5g} deg, Mach "
+          f"{c['mach']:.4g}" + (f"; {deflected}" if deflected else ""))
+    if "trim" in c:
+        t = c["trim"]
+        print(f"  at the {t['kind']} trim, Vt {t['speed']:.6g} m/s, h {t['altitude']:.6g} m")
+    cols = ("CL", "CD", "CY", "Cl", "Cm", "Cn")
+    print("  stability axes (rotated by alpha only), per rad; rates per unit p'b/2V, qc/2V, "
+          "r'b/2V")
+    print("  " + f"{'':14s}" + "".join(f"{k:>11s}" for k in cols))
+    rows = [("value", r["coefficients"])]
+    rows += [(v, {k: r["derivatives"][f"{k}_{v}"] for k in cols})
+             for v in ("alpha", "beta", "p", "q", "r")]
+    rows += [(f"d:{n}", d) for n, d in r["control_derivatives"].items()]
+    rows += [(f"{k} (mapped)", v) for k, v in r.get("flightdyn_controls", {}).items()
+             if v["gains"]]
+    for name, row in rows:
+        print("  " + f"{name:14s}" + "".join(f"{_clean(row[k]):11.5f}" for k in cols))
+    print(f"  static margin {100 * r['static_margin']:.2f} % of Cref, neutral point x = "
+          f"{r['x_np']:.4g} m (AVL axes)")
+
+
+def _clean(value):
+    return 0.0 if abs(value) < 5e-7 else value       # no "-0.00000" from rounding noise
+
+
+def cmd_tabulate(args):
+    from .aero.avl_model import avl_model_of, tabulated_files
+    from .io.files import write_text
+    ac = _load(args.aircraft)
+    model = avl_model_of(ac.aero)
+    if model is None:
+        raise InputError(f"{ac.path}: tabulate needs an aircraft with [aero] model = \"avl\" "
+                         f"(this one has {ac.aero.describe()})")
+    if not model.load_cached():
+        nodes = math.prod(model.grid.shape)
+        print(f"sweeping AVL over {nodes} nodes ({' x '.join(map(str, model.grid.shape))}); "
+              "cached afterwards ...", file=sys.stderr, flush=True)
+    model.prepare(progress=_progress_bar())
+    out = Path(args.out)
+    stem = out.name[:-5] if out.name.endswith(".toml") else out.name
+    written = [write_text(out.parent / name, text)
+               for name, text in tabulated_files(ac, stem).items()]
+    s = model.sweep
+    print(f"tabulated {ac.name} ({'from the cache' if s.origin == 'cache' else 'AVL sweep'}, "
+          f"{math.prod(s.grid.shape)} nodes); wrote:")
+    for p in written:
+        print(f"  {p}")
+
+
 COMMANDS = {"validate": cmd_validate, "trim": cmd_trim, "simulate": cmd_simulate,
-            "demo": cmd_demo}
+            "demo": cmd_demo, "linearize": cmd_linearize, "modes": cmd_modes,
+            "compare": cmd_compare, "montecarlo": cmd_montecarlo,
+            "avl-derivatives": cmd_avl_derivatives, "tabulate": cmd_tabulate}
 
 
 def main(argv=None) -> int:

@@ -18,17 +18,11 @@ from .dynamics import eom
 from .dynamics.integrators import (STATUS_GIMBAL, STATUS_NONFINITE, STATUS_OK,
                                    attitude_status, outputs_at, rk4_run)
 from .dynamics.plant import Plant
-from .dynamics.state import CONTROL_NAMES, CONTROL_UNITS, N_CONTROL, N_STATE, STATE_NAMES, STATE_UNITS
+from .dynamics.state import CONTROL_NAMES, N_CONTROL, N_STATE, OUTPUT_NAMES, OUTPUT_UNITS
 from .errors import InputError
 from .trim import TrimPoint
 
 MEASUREMENT_NAMES = ("u", "v", "w", "p", "q", "r", "a_x", "a_y", "a_z")
-OUTPUT_NAMES = (STATE_NAMES + CONTROL_NAMES
-                + ("Vt", "alpha", "beta", "alpha_nb", "beta_nb", "alphadot", "betadot",
-                   "qbar", "mach", "a_x", "a_y", "a_z", "n_z", "gamma"))
-OUTPUT_UNITS = (STATE_UNITS + CONTROL_UNITS
-                + ("m/s", "rad", "rad", "rad", "rad", "rad/s", "rad/s", "Pa", "1",
-                   "m/s^2", "m/s^2", "m/s^2", "g", "rad"))
 OUTPUT_DESCRIPTIONS = {
     "a_x": "specific force at the accelerometer, body x",
     "a_y": "specific force at the accelerometer, body y",

@@ -39,14 +39,15 @@ def register_table_reader(name: str, reader: Callable) -> None:
     _TABLE_READERS[name] = reader
 
 
-def read_toml(path: str | Path) -> tuple[dict, str]:
+def read_toml(path: str | Path, *, what: str = "file") -> tuple[dict, str]:
+    """(parsed TOML, its text); ``what`` names the kind of file in the messages."""
     path = Path(path)
     try:
         text = path.read_text(encoding="utf-8")
     except FileNotFoundError:
-        raise InputError("file not found", file=str(path)) from None
+        raise InputError(f"{what} not found", file=str(path)) from None
     except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"cannot read file: {exc}", file=str(path)) from None
+        raise InputError(f"cannot read {what}: {exc}", file=str(path)) from None
     try:
         return tomllib.loads(text), text
     except tomllib.TOMLDecodeError as exc:

@@ -10,13 +10,13 @@ SI unless written with a unit ("176ft/s", "2deg"); errors name the file, key and
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..dynamics.batch import OUTPUT_NAMES, OUTPUT_UNITS
 from ..dynamics.state import STATE_NAMES
 from ..errors import InputError, closest
+from ..aircraft.loader import read_toml
 from ..aircraft.schema import Section, key_lines
 from ..signals import Multistep, Pulse, Step, Sweep, parse_signal
 from .dispersions import APPLY_MODES, DISTRIBUTIONS, Dispersion, Distribution
@@ -137,16 +137,7 @@ def input_fields(signal) -> tuple[str, ...]:
 def load_campaign(path: str | Path, aircraft) -> CampaignSpec:
     """Read and check a dispersion file for ``aircraft``."""
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise InputError("dispersion file not found", file=str(path)) from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"cannot read dispersion file: {exc}", file=str(path)) from None
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError(f"not valid TOML: {exc}", file=str(path)) from None
+    data, text = read_toml(path, what="dispersion file")
     return parse_campaign(data, aircraft, file=str(path), lines=key_lines(text))
 
 

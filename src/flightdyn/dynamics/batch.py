@@ -39,15 +39,8 @@ from ..atmosphere import G0
 from . import eom
 from .integrators import (STATUS_GIMBAL, STATUS_NONFINITE, STATUS_OK, attitude_status,
                           rk4_step)
-from .state import CONTROL_NAMES, CONTROL_UNITS, N_CONTROL, N_STATE, STATE_NAMES, STATE_UNITS
+from .state import N_CONTROL, N_STATE, OUTPUT_NAMES, OUTPUT_UNITS
 
-# Output channels, in the order of flightdyn.simulate.OUTPUT_NAMES (a test pins it).
-OUTPUT_NAMES = (STATE_NAMES + CONTROL_NAMES
-                + ("Vt", "alpha", "beta", "alpha_nb", "beta_nb", "alphadot", "betadot",
-                   "qbar", "mach", "a_x", "a_y", "a_z", "n_z", "gamma"))
-OUTPUT_UNITS = (STATE_UNITS + CONTROL_UNITS
-                + ("m/s", "rad", "rad", "rad", "rad", "rad/s", "rad/s", "Pa", "1",
-                   "m/s^2", "m/s^2", "m/s^2", "g", "rad"))
 N_OUTPUT = len(OUTPUT_NAMES)
 _O = N_STATE + N_CONTROL                      # first derived channel
 (O_VT, O_ALPHA, O_BETA, O_ALPHA_NB, O_BETA_NB, O_ALPHADOT, O_BETADOT, O_QBAR, O_MACH,

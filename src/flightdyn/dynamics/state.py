@@ -19,6 +19,14 @@ CONTROL_UNITS = ("rad", "rad", "rad", "1")
 DA, DE, DR, DT = range(4)
 N_CONTROL = 4
 
+# The channels every simulation result carries (single trajectories and the batch kernel).
+OUTPUT_NAMES = (STATE_NAMES + CONTROL_NAMES
+                + ("Vt", "alpha", "beta", "alpha_nb", "beta_nb", "alphadot", "betadot",
+                   "qbar", "mach", "a_x", "a_y", "a_z", "n_z", "gamma"))
+OUTPUT_UNITS = (STATE_UNITS + CONTROL_UNITS
+                + ("m/s", "rad", "rad", "rad", "rad", "rad/s", "rad/s", "Pa", "1",
+                   "m/s^2", "m/s^2", "m/s^2", "g", "rad"))
+
 
 def state_from_air_data(vt, alpha, beta, p=0.0, q=0.0, r=0.0, phi=0.0, theta=0.0, psi=0.0,
                         x_e=0.0, y_e=0.0, h=0.0) -> np.ndarray:

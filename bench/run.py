@@ -129,12 +129,13 @@ def batch_rates(sizes, aircraft_steps: float, repeats: int) -> dict:
 
 # Calls into the C math library per evaluation of eom.dynamics for a derivative-model
 # aircraft (troposphere, thrust without density or speed exponents), read from the code:
-# flight_condition once (sqrt, atan2, asin, the ISA pow, sqrt of the speed of sound), one
-# cos/sin pair of alpha and of beta for the axis rotations, alpha's again in the derivative
-# kernel (stability-axis rates), theta, phi, psi, and sqrt(u^2 + w^2).
-LIBM_PER_EVAL = {"sin": 6, "cos": 6, "sqrt": 3, "atan2": 1, "asin": 1, "pow": 1}
+# flight_condition once (sqrt, atan2, asin, the ISA pow, sqrt of the speed of sound), the
+# cos/sin pair of alpha in the derivative kernel (stability-axis rates), theta, phi, psi,
+# and sqrt(u^2 + w^2) twice (eom.flow_angle_trig, which gives the axis rotations alpha's and
+# beta's sines and cosines from the velocities, and the alphadot/betadot solve).
+LIBM_PER_EVAL = {"sin": 4, "cos": 4, "sqrt": 4, "atan2": 1, "asin": 1, "pow": 1}
 # The same equations with each distinct transcendental evaluated once.
-LIBM_PER_EVAL_DISTINCT = {"sin": 5, "cos": 5, "sqrt": 3, "atan2": 1, "asin": 1, "pow": 1}
+LIBM_PER_EVAL_DISTINCT = {"sin": 4, "cos": 4, "sqrt": 3, "atan2": 1, "asin": 1, "pow": 1}
 
 
 def libm_costs() -> dict:

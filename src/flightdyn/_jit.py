@@ -60,5 +60,11 @@ numba.config.CACHE_DIR = str(CACHE_DIR)
 _prune(CACHE_DIR.parent, CACHE_DIR)
 
 
-def kernel(fn):
-    return njit(cache=True, error_model="numpy")(fn)
+def kernel(fn=None, *, inline="never"):
+    """``@kernel``, or ``@kernel(inline="always")`` for a hot kernel that numba inlines into
+    its callers (numba IR level).  Every array argument of a compiled call costs an atomic
+    reference-count increment and decrement that numba cannot prune across the call; in the
+    RK4 loops these were about half of the time per step (docs/performance.md)."""
+    if fn is None:
+        return lambda f: njit(cache=True, error_model="numpy", inline=inline)(f)
+    return njit(cache=True, error_model="numpy", inline=inline)(fn)

@@ -23,7 +23,10 @@ LAPSE = -0.0065      # K/m, troposphere
 H_TROPO = 11000.0    # m
 H_MAX = 20000.0      # m, top of the modelled range
 T_TROPO = T0 + LAPSE * H_TROPO                                   # 216.65 K
-P_TROPO = P0 * (T_TROPO / T0) ** (-G0 / (LAPSE * R_AIR))         # 22632.06 Pa
+EXP_P = -G0 / (LAPSE * R_AIR)                                    # 5.2559, troposphere p ~ T^EXP_P
+P_TROPO = P0 * (T_TROPO / T0) ** EXP_P                           # 22632.06 Pa
+RHO_SL = P0 / (R_AIR * T0)                                       # 1.2250 kg/m^3, p/(R T) at h = 0
+RHO_TROPO = P_TROPO / (R_AIR * T_TROPO)                          # 0.36392 kg/m^3 at 11 km
 
 
 @kernel
@@ -31,12 +34,26 @@ def isa(h):
     """(temperature K, pressure Pa, density kg/m^3, speed of sound m/s) at altitude h (m)."""
     if h.real <= H_TROPO:
         temp = T0 + LAPSE * h
-        press = P0 * (temp / T0) ** (-G0 / (LAPSE * R_AIR))
+        press = P0 * (temp * (1.0 / T0)) ** EXP_P
     else:
         temp = T_TROPO + 0.0 * h
         press = P_TROPO * np.exp(-G0 * (h - H_TROPO) / (R_AIR * T_TROPO))
-    rho = press / (R_AIR * temp)
-    return temp, press, rho, np.sqrt(GAMMA_AIR * R_AIR * temp)
+    rho, a_sound = density_and_sound_speed(h)
+    return temp, press, rho, a_sound
+
+
+@kernel
+def density_and_sound_speed(h):
+    """(density kg/m^3, speed of sound m/s) at altitude h (m): the part of :func:`isa` the
+    equations of motion need, with one power: rho = p/(R T) = rho_SL (T/T0)^(g0/(-L R) - 1)
+    in the troposphere."""
+    if h.real <= H_TROPO:
+        temp = T0 + LAPSE * h
+        rho = RHO_SL * (temp * (1.0 / T0)) ** (EXP_P - 1.0)
+    else:
+        temp = T_TROPO + 0.0 * h
+        rho = RHO_TROPO * np.exp(-G0 * (h - H_TROPO) / (R_AIR * T_TROPO))
+    return rho, np.sqrt(GAMMA_AIR * R_AIR * temp)
 
 
 def isa_table(h):

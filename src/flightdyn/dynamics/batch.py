@@ -50,7 +50,7 @@ ONE_SIDED = 1e-9        # t_(k+1)- = t_(k+1) - ONE_SIDED dt, as flightdyn.simula
 STATUS_NAMES = {STATUS_OK: "ok", STATUS_GIMBAL: "gimbal", STATUS_NONFINITE: "nonfinite"}
 
 
-@kernel
+@kernel(inline="always")
 def sample_outputs(x, ctrl, xdot, aux, P, out, nose_boom, gamma):
     """Output channels (``OUTPUT_NAMES`` order) of one sample from the state, the controls
     and one evaluation of the dynamics there; the formulas of flightdyn.simulate's outputs:
@@ -100,7 +100,7 @@ def sample_time(row, dt):
     return t_k
 
 
-@kernel
+@kernel(inline="always")
 def controls_at(row, dt, trim, chan, lo, hi, level, dense, gain, lower, upper, out):
     """Controls of one aircraft at control sample ``row``: trim + active segments +
     gain * shared dense history, clipped to the limits."""
@@ -120,7 +120,7 @@ def controls_at(row, dt, trim, chan, lo, hi, level, dense, gain, lower, upper, o
             out[c] = upper[c]
 
 
-@kernel
+@kernel(inline="always")
 def _track(out, tracked, lo, hi, first):
     for m in range(tracked.shape[0]):
         j = tracked[m]

@@ -21,13 +21,14 @@ from numba.extending import overload
 
 from .._jit import kernel
 from ..aero.kernels import aero_coefficients
-from ..atmosphere import RHO0, isa
+from ..atmosphere import RHO0, density_and_sound_speed
 
 # Packed parameter layout.
 (P_MASS, P_IXX, P_IYY, P_IZZ, P_IXZ, P_S, P_B, P_CBAR, P_G, P_TMAX, P_RHO_EXP, P_V_EXP,
  P_VREF_T, P_HENG, P_XA, P_YA, P_ZA, P_XNB, P_YNB, P_ZNB, P_AERO_KIND, P_ATMO_FROZEN,
  P_ATMO_H) = range(23)
-P_AERO = 24
+P_INERTIA = 23          # c1..c9 of (13)-(21) in P[P_INERTIA:P_INERTIA + 9], set by pack
+P_AERO = 33
 
 # Extra quantities returned by :func:`dynamics` besides the state derivative.
 (A_VT, A_ALPHA, A_BETA, A_QBAR, A_ALPHADOT, A_BETADOT, A_VTDOT, A_FX, A_FY, A_FZ,
@@ -82,8 +83,9 @@ def inertia_constants(ixx, iyy, izz, ixz):
 @kernel
 def rotational_accelerations(P, p, q, r, l_moment, m_moment, n_moment):
     """(10)-(12), corrected form (spec section 2); moments in N m, body axes."""
-    c1, c2, c3, c4, c5, c6, c7, c8, c9 = inertia_constants(P[P_IXX], P[P_IYY], P[P_IZZ],
-                                                             P[P_IXZ])
+    o = P_INERTIA                       # c1..c9 precomputed by pack (inertia_constants)
+    c1, c2, c3, c4, c5, c6, c7, c8, c9 = (P[o], P[o + 1], P[o + 2], P[o + 3], P[o + 4],
+                                          P[o + 5], P[o + 6], P[o + 7], P[o + 8])
     h = P[P_HENG]
     pdot = (c1 * r + c2 * p + c4 * h) * q + c3 * l_moment + c4 * n_moment
     qdot = (c5 * p - c7 * h) * r - c6 * (p * p - r * r) + c7 * m_moment
@@ -148,11 +150,26 @@ def flight_condition(x, P):
     altitude, or frozen at P[P_ATMO_H]): (Vt, alpha, beta, rho, qbar, Mach)."""
     vt, alpha, beta = air_angles(x[0], x[1], x[2])
     h = x[11] if P[P_ATMO_FROZEN] == 0.0 else P[P_ATMO_H] + 0.0 * x[11]
-    temp, press, rho, a_sound = isa(h)
+    rho, a_sound = density_and_sound_speed(h)
     return vt, alpha, beta, rho, 0.5 * rho * vt * vt, vt / a_sound
 
 
 @kernel
+def flow_angle_trig(u, v, w, vt):
+    """cos and sin of alpha and beta from (1)-(3) without trigonometric calls:
+    cos alpha = u/sqrt(u^2 + w^2), sin alpha = w/sqrt(u^2 + w^2), cos beta =
+    sqrt(u^2 + w^2)/Vt, sin beta = v/Vt (alpha = beta = 0 where :func:`air_angles` sets them)."""
+    uw = np.sqrt(u * u + w * w)
+    if vt.real == 0.0:
+        return 1.0 + 0.0 * vt, 0.0 * vt, 1.0 + 0.0 * vt, 0.0 * vt
+    inv_vt = 1.0 / vt
+    if uw.real == 0.0:                  # alpha = atan2(0, 0) = 0, beta = +-90 deg
+        return 1.0 + 0.0 * vt, 0.0 * vt, uw * inv_vt, v * inv_vt
+    inv_uw = 1.0 / uw
+    return u * inv_uw, w * inv_uw, uw * inv_vt, v * inv_vt
+
+
+@kernel(inline="always")
 def dynamics(x, ctrl, P, xdot, aux):
     """Write dx/dt into ``xdot`` and the air data, flow-angle rates and specific forces
     into ``aux`` (indices ``A_*``).  x = [u v w p q r phi theta psi x_E y_E h]."""
@@ -162,7 +179,7 @@ def dynamics(x, ctrl, P, xdot, aux):
     c0, c_ad, c_bd = aero_coefficients(kind, P, P_AERO, alpha, beta, vt, x[3], x[4], x[5],
                                        ctrl[0], ctrl[1], ctrl[2], P[P_B], P[P_CBAR], rho, mach)
     if kind != 0:
-        ca, sa, cb, sb = np.cos(alpha), np.sin(alpha), np.cos(beta), np.sin(beta)
+        ca, sa, cb, sb = flow_angle_trig(x[0], x[1], x[2], vt)
         c0 = _to_body(P, P_AERO, ca, sa, cb, sb, c0)
         c_ad = _to_body(P, P_AERO, ca, sa, cb, sb, c_ad)
         c_bd = _to_body(P, P_AERO, ca, sa, cb, sb, c_bd)
@@ -177,7 +194,7 @@ def dynamics_with(x, ctrl, P, c0, c_ad, c_bd, xdot, aux):
     _motion(x, ctrl, P, vt, rho, qbar, mach, alpha, beta, c0, c_ad, c_bd, xdot, aux)
 
 
-@kernel
+@kernel(inline="always")
 def _motion(x, ctrl, P, vt, rho, qbar, mach, alpha, beta, c0, c_ad, c_bd, xdot, aux):
     """Stages 3-6: forces, accelerations (with the exact flow-angle-rate solve), moments,
     kinematics and navigation."""
@@ -186,11 +203,14 @@ def _motion(x, ctrl, P, vt, rho, qbar, mach, alpha, beta, c0, c_ad, c_bd, xdot, 
     m, s, b, cbar, g = P[P_MASS], P[P_S], P[P_B], P[P_CBAR], P[P_G]
     # Stage 3: forces (aero + thrust) per unit mass, per unit of alphadot and betadot.
     tx = thrust(P, rho, vt, ctrl[3])
-    ka = 0.5 * rho * vt * s / m * cbar / 2.0     # qbar S/m * cbar/(2 Vt): per unit alphadot
-    kb = 0.5 * rho * vt * s / m * b / 2.0
-    fx0 = (qbar * s * c0[0] + tx) / m
-    fy0 = qbar * s * c0[1] / m
-    fz0 = qbar * s * c0[2] / m
+    inv_m = 1.0 / m
+    k_rate = 0.25 * rho * vt * s * inv_m
+    ka = k_rate * cbar                  # qbar S/m * cbar/(2 Vt): per unit alphadot
+    kb = k_rate * b
+    qsm = qbar * s * inv_m
+    fx0 = qsm * c0[0] + tx * inv_m
+    fy0 = qsm * c0[1]
+    fz0 = qsm * c0[2]
     # Stage 4: translational accelerations (4)-(6), affine in alphadot and betadot.
     sth, cth, sph, cph = np.sin(theta), np.cos(theta), np.sin(phi), np.cos(phi)
     ud0 = r * v - q * w - g * sth + fx0
@@ -201,9 +221,10 @@ def _motion(x, ctrl, P, vt, rho, qbar, mach, alpha, beta, c0, c_ad, c_bd, xdot, 
     uw2 = u * u + w * w
     alphadot, betadot = 0.0 * vt, 0.0 * vt
     if vt.real > 0.0 and uw2.real > 0.0:     # undefined at rest or flying sideways
-        ax_, az_ = -w / uw2, u / uw2
-        den = vt * vt * np.sqrt(uw2)
-        bx_, by_, bz_ = -v * u / den, (vt * vt - v * v) / den, -v * w / den
+        inv_uw2 = 1.0 / uw2
+        ax_, az_ = -w * inv_uw2, u * inv_uw2
+        inv_den = 1.0 / (vt * vt * np.sqrt(uw2))
+        bx_, by_, bz_ = -v * u * inv_den, (vt * vt - v * v) * inv_den, -v * w * inv_den
         a0 = ax_ * ud0 + az_ * wd0
         b0 = bx_ * ud0 + by_ * vd0 + bz_ * wd0
         aa = ka * (ax_ * c_ad[0] + az_ * c_ad[2])
@@ -212,10 +233,12 @@ def _motion(x, ctrl, P, vt, rho, qbar, mach, alpha, beta, c0, c_ad, c_bd, xdot, 
         bb = kb * (bx_ * c_bd[0] + by_ * c_bd[1] + bz_ * c_bd[2])
         # (1 - aa) ad - ab bd = a0 ;  -ba ad + (1 - bb) bd = b0
         det = (1.0 - aa) * (1.0 - bb) - ab * ba
-        alphadot = (a0 * (1.0 - bb) + ab * b0) / det
-        betadot = ((1.0 - aa) * b0 + ba * a0) / det
-        ad_hat = alphadot * cbar / (2.0 * vt)
-        bd_hat = betadot * b / (2.0 * vt)
+        inv_det = 1.0 / det
+        alphadot = (a0 * (1.0 - bb) + ab * b0) * inv_det
+        betadot = ((1.0 - aa) * b0 + ba * a0) * inv_det
+        half_inv_vt = 0.5 / vt
+        ad_hat = alphadot * cbar * half_inv_vt
+        bd_hat = betadot * b * half_inv_vt
     else:
         ad_hat, bd_hat = 0.0 * vt, 0.0 * vt
     fx = fx0 + ka * c_ad[0] * alphadot + kb * c_bd[0] * betadot
@@ -231,10 +254,11 @@ def _motion(x, ctrl, P, vt, rho, qbar, mach, alpha, beta, c0, c_ad, c_bd, xdot, 
     n_mom = qs * b * (c0[5] + c_ad[5] * ad_hat + c_bd[5] * bd_hat)
     pdot, qdot, rdot = rotational_accelerations(P, p, q, r, l_mom, m_mom, n_mom)
     # Stage 6: attitude kinematics (22)-(24) and navigation (25)-(27), hdot = -z_E dot.
-    tth = sth / cth
-    phidot = p + tth * (q * sph + r * cph)
+    inv_cth = 1.0 / cth
+    qr_sc = q * sph + r * cph
+    phidot = p + sth * inv_cth * qr_sc
     thetadot = q * cph - r * sph
-    psidot = (q * sph + r * cph) / cth
+    psidot = qr_sc * inv_cth
     sps, cps = np.sin(psi), np.cos(psi)
     xdot[0], xdot[1], xdot[2] = udot, vdot, wdot
     xdot[3], xdot[4], xdot[5] = pdot, qdot, rdot

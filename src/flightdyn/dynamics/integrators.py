@@ -30,7 +30,7 @@ def attitude_status(theta_before, theta_after):
     return STATUS_OK
 
 
-@kernel
+@kernel(inline="always")
 def rk4_step(x, c0, c_half, c1, P, dt, k1, k2, k3, k4, tmp, aux, aux_tmp, out):
     """One classical Runge-Kutta step from x to ``out`` (controls at t, t+dt/2, t+dt).
     Leaves dx/dt at x in ``k1`` and the auxiliary outputs at x in ``aux`` (the later

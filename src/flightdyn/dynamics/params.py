@@ -30,5 +30,7 @@ def pack(aircraft, *, gravity: float = G0, frozen_altitude: float | None = None)
     P[eom.P_AERO_KIND] = aero.kernel_kind
     if frozen_altitude is not None:
         P[eom.P_ATMO_FROZEN], P[eom.P_ATMO_H] = 1.0, frozen_altitude
+    o = eom.P_INERTIA
+    P[o:o + 9] = eom.inertia_constants(m.ixx, m.iyy, m.izz, m.ixz)    # (13)-(21), corrected c8
     P[eom.P_AERO:] = k
     return P

@@ -115,12 +115,10 @@ class ChunkResult:
 # One chunk
 
 def _condition(spec: CampaignSpec, values: dict, i: int) -> Condition:
-    def get(name, nominal):
-        v = values.get(f"condition.{name}")
-        return nominal if v is None else float(v[i])
-    return Condition(speed=get("speed", spec.speed), altitude=get("altitude", spec.altitude),
-                     gamma=get("gamma", spec.gamma), bank=get("bank", spec.bank),
-                     turn_rate=get("turn_rate", spec.turn_rate), heading=spec.heading)
+    """The nominal condition with sample i's dispersed entries ('condition.speed', ...)."""
+    drawn = {name.split(".", 1)[1]: float(v[i]) for name, v in values.items()
+             if name.startswith("condition.")}
+    return dataclasses.replace(spec.condition, **drawn) if drawn else spec.condition
 
 
 def run_chunk(campaign: Campaign, start: int, stop: int, *, parallel: bool = True) -> ChunkResult:
@@ -166,7 +164,8 @@ def prepare_chunk(campaign: Campaign, start: int, stop: int) -> PreparedChunk:
             else:
                 aircraft_values[name] = draws[name]
                 columns[name] = draws[name]
-    cond_values = {name: by_name[name].values(getattr(spec, name.split(".")[1]), draws[name])
+    cond_values = {name: by_name[name].values(getattr(spec.condition, name.split(".")[1]),
+                                              draws[name])
                    for name in by_name if name.startswith("condition.")}
     columns.update(cond_values)
     aircraft_names = list(aircraft_values)

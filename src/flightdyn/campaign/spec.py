@@ -19,6 +19,7 @@ from ..errors import InputError, closest
 from ..aircraft.loader import read_toml
 from ..aircraft.schema import Section, key_lines
 from ..signals import Multistep, Pulse, Step, Sweep, parse_signal
+from ..trim import Condition
 from .dispersions import APPLY_MODES, DISTRIBUTIONS, Dispersion, Distribution
 from .parameters import catalog, nominal_aircraft_value
 
@@ -70,14 +71,9 @@ class Criterion:
 
 @dataclass(frozen=True)
 class CampaignSpec:
-    """A parsed dispersion file (SI)."""
+    """A parsed dispersion file (SI); ``condition`` is the nominal flight condition."""
 
-    speed: float
-    altitude: float = 0.0
-    gamma: float | None = None
-    bank: float | None = None
-    turn_rate: float | None = None
-    heading: float = 0.0
+    condition: Condition
     duration: float = 10.0
     dt: float = 0.01
     trim: str = "per_sample"
@@ -109,9 +105,8 @@ class CampaignSpec:
     def identity(self) -> dict:
         """Everything that determines the results (for the campaign manifest)."""
         return {
-            "condition": {"speed": self.speed, "altitude": self.altitude, "gamma": self.gamma,
-                          "bank": self.bank, "turn_rate": self.turn_rate,
-                          "heading": self.heading},
+            "condition": {k: getattr(self.condition, k) for k in (
+                "speed", "altitude", "gamma", "bank", "turn_rate", "heading")},
             "duration": self.duration, "dt": self.dt, "trim": self.trim,
             "inputs": list(self.inputs),
             "dispersions": [d.identity() for d in self.dispersions],
@@ -267,8 +262,12 @@ def parse_campaign(data: dict, aircraft, *, file: str = "<dispersions>",
                        for p in pct)):
         raise plots.error("percentiles", "'percentiles' must be a list of numbers in [0, 100]")
 
-    return CampaignSpec(speed=speed, altitude=altitude, gamma=gamma, bank=bank,
-                        turn_rate=turn_rate, heading=heading, duration=duration, dt=dt,
+    try:
+        condition = Condition(speed=speed, altitude=altitude, gamma=gamma, bank=bank,
+                              turn_rate=turn_rate, heading=heading)
+    except InputError as exc:
+        raise InputError(exc.reason, file=file, key="run") from None
+    return CampaignSpec(condition=condition, duration=duration, dt=dt,
                         trim=trim_mode, inputs=tuple(inputs), dispersions=dispersions,
                         noise=noise, metric_channels=tuple(channels), criteria=tuple(criteria),
                         record_channels=record_channels, record_every=every,

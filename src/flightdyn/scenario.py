@@ -8,6 +8,8 @@
                   (p, q, r with rates = "inertial" | "earth" | "ned"), controls
     [trim]        a trim request: free variables and, on a flat Earth, the trim condition
     [[input]]     signal = "<flightdyn signal string>" (added to the controls)
+    [disturbances] the air (the disturbance file's tables, embedded), or
+                  [scenario] disturbances = FILE
     [fcs]         a DAVE-ML control law in the loop (round Earth): law (file), sas,
                   autopilot, its commands, lateral_deviation; [[fcs.command]] signals
     [run]         duration, dt, save_every
@@ -31,9 +33,7 @@ from .earth.model import EARTH_MODELS, GRAVITY_MODELS, EarthModel
 from .errors import InputError, closest
 
 TABLES = ("scenario", "earth", "atmosphere", "initial", "trim", "input", "run", "output",
-          "wind", "fcs")
-# Tables the format reserves for capabilities this version does not have yet.
-NOT_YET = {"wind": "a wind model"}
+          "disturbances", "fcs")
 FCS_KEYS = ("law", "sas", "autopilot", "keas_command", "altitude_command", "course_command",
             "lateral_deviation", "command", "circle_pole")
 POSITION_GEODETIC = ("latitude", "longitude")
@@ -86,6 +86,7 @@ class Scenario:
     source: str = ""
     extras: dict = field(default_factory=dict)
     fcs: LawRequest | None = None
+    disturbances: object | None = None          # flightdyn.disturbances.Disturbances
 
     def with_changes(self, **kw) -> "Scenario":
         return replace(self, **kw)
@@ -102,14 +103,14 @@ def load_scenario(path: str | Path) -> Scenario:
         return InputError(reason, file=str(path), key=key, line=lines.get(key))
 
     for key in data:
+        if key == "wind":
+            raise table_error(key, "the wind is a table of [disturbances] (the disturbance "
+                                   "file's [wind], [shear], ... embedded: docs/scenarios.md)")
         if key not in TABLES:
             raise table_error(key, f"unknown table [{key}]{closest(key, TABLES)}")
-    for key, what in NOT_YET.items():
-        if key in data:
-            raise table_error(key, f"[{key}] needs {what}, which this version of flightdyn "
-                                   "does not have; the scenario cannot be flown yet")
     head = _table(data, "scenario", path, lines, required=True)
-    head.check_unknown(("name", "description", "source", "units", "aircraft", "notes"))
+    head.check_unknown(("name", "description", "source", "units", "aircraft", "notes",
+                        "disturbances"))
     units = head.string("units", default="SI", choices=("SI", "US"))
     name = head.string("name", default=path.stem)
     ac_ref = head.string("aircraft", required=True)
@@ -120,7 +121,8 @@ def load_scenario(path: str | Path) -> Scenario:
         raise head.error("aircraft", f"no aircraft file or bundled aircraft '{ac_ref}'")
     aircraft = load_aircraft(ac_path)
     sec = {k: _table(data, k, path, lines, units=units) for k in TABLES[1:]
-           if k not in ("input", "fcs") and k not in NOT_YET}
+           if k not in ("input", "fcs", "disturbances")}
+    air = _disturbances(data, head, text, path)
     earth = _earth(sec["earth"])
     atmosphere = _atmosphere(sec["atmosphere"], earth)
     run_sec = sec["run"] or Section({}, "run", file=str(path), lines=lines)
@@ -144,7 +146,7 @@ def load_scenario(path: str | Path) -> Scenario:
         channels = tuple(_string_list(sec["output"], "channels"))
     return Scenario(name=name, path=path, aircraft=aircraft, earth=earth, start=start,
                     duration=duration, dt=dt, save_every=save_every, inputs=inputs, trim=trim,
-                    atmosphere=atmosphere, channels=channels, fcs=fcs,
+                    atmosphere=atmosphere, channels=channels, fcs=fcs, disturbances=air,
                     description=head.string("description", default=""),
                     source=head.string("source", default=""))
 
@@ -164,7 +166,8 @@ def run(scenario: Scenario | str | Path):
                    integrator=RK4(dt=scenario.dt), save_every=scenario.save_every,
                    atmosphere=scenario.atmosphere,
                    earth=scenario.earth if scenario.earth.round else None,
-                   gravity=None if scenario.earth.round else scenario.earth.g0, fcs=law)
+                   gravity=None if scenario.earth.round else scenario.earth.g0, fcs=law,
+                   disturbances=scenario.disturbances)
     res.metadata["scenario"] = {"name": scenario.name, "file": str(scenario.path),
                                 "description": scenario.description,
                                 "source": scenario.source}
@@ -185,12 +188,15 @@ def run(scenario: Scenario | str | Path):
 def bind_law(scenario: Scenario, start):
     """The scenario's control law bound to its aircraft at ``start`` (trimmed)."""
     from .fcs.daveml_law import build_law
-    from .simulate_round import initial_state
+    from .simulate_round import air_parameters, initial_state
     req = scenario.fcs
+    air = scenario.disturbances
+    P, _ = air_parameters(scenario.aircraft, start, scenario.earth,
+                          None if air is None else air.steady())
     return build_law(req.law, scenario.aircraft, np.asarray(start.controls, float),
                      initial_state(start, scenario.earth), scenario.earth.pack(),
                      sas=req.sas, autopilot=req.autopilot, commands=req.commands,
-                     lateral_deviation=req.lateral_deviation, signals=req.signals)
+                     lateral_deviation=req.lateral_deviation, signals=req.signals, P=P)
 
 
 def trim_start(scenario: Scenario):
@@ -198,9 +204,10 @@ def trim_start(scenario: Scenario):
     if scenario.earth.round:
         from .trim_round import trim_round
         return trim_round(scenario.aircraft, scenario.start, scenario.earth,
-                          free=scenario.trim.free)
+                          free=scenario.trim.free, disturbances=scenario.disturbances)
     from .trim import trim
-    return trim(scenario.aircraft, scenario.trim.condition, gravity=scenario.earth.g0)
+    return trim(scenario.aircraft, scenario.trim.condition, gravity=scenario.earth.g0,
+                disturbances=scenario.disturbances)
 
 
 # -- tables ------------------------------------------------------------------------------
@@ -210,6 +217,26 @@ def _table(data, key, path, lines, required=False, units="SI"):
             raise InputError(f"missing required table [{key}]", file=str(path))
         return None
     return Section(data[key], key, file=str(path), lines=lines, units=units)
+
+
+def _disturbances(data: dict, head: Section, text: str, path: Path):
+    """The scenario's air: an embedded [disturbances] table (the disturbance file's tables,
+    docs/disturbances.md) or [scenario] disturbances = FILE (relative to the scenario),
+    not both; None: still standard air."""
+    from .disturbances import load_disturbances, parse_disturbances
+    file = head.string("disturbances")
+    embedded = data.get("disturbances")
+    if embedded is not None and file is not None:
+        raise head.error("disturbances", "give [scenario] disturbances = FILE or a "
+                                         "[disturbances] table, not both")
+    if embedded is not None:
+        if not isinstance(embedded, dict):
+            raise InputError("'disturbances' must be a table", file=str(path),
+                             key="disturbances")
+        return parse_disturbances(embedded, text, str(path), prefix="disturbances.")
+    if file is not None:
+        return load_disturbances(path.parent / file)
+    return None
 
 
 def _positive_int(s: Section, key: str, default: int) -> int:

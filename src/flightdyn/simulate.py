@@ -200,13 +200,12 @@ def simulate(aircraft, start, inputs: Sequence = (), duration: float = 10.0, *,
     if earth is not None and earth.round:
         from .fcs.daveml_law import RoundLaw
         law = fcs if isinstance(fcs, RoundLaw) else None
-        if disturbances is not None or noise is not None or controller or \
-                (fcs is not None and law is None):
-            raise InputError("the round-Earth equations fly in still air, without sensor "
-                             "noise, open loop or with a DAVE-ML control law (disturbances, "
-                             "noise and FCS files are flat-Earth features for now)")
+        if noise is not None or controller or (fcs is not None and law is None):
+            raise InputError("the round-Earth equations fly without sensor noise, open loop "
+                             "or with a DAVE-ML control law (noise and FCS files are "
+                             "flat-Earth features for now)")
         return _simulate_round(aircraft, start, inputs, duration, integrator, save_every,
-                               earth, law)
+                               earth, law, disturbances)
     if isinstance(start, TrimPoint):
         x0, c0 = start.state.copy(), start.controls.copy()
         gravity = start.gravity if gravity is None else gravity
@@ -314,7 +313,8 @@ def _plant_in_air(aircraft, gravity, frozen, air, x0, c0, integrator):
     return plant
 
 
-def _simulate_round(aircraft, start, inputs, duration, integrator, save_every, earth, law):
+def _simulate_round(aircraft, start, inputs, duration, integrator, save_every, earth, law,
+                    disturbances):
     from .simulate_round import GeodeticStart, simulate_round
     if not isinstance(start, GeodeticStart):
         raise TypeError("a round-Earth flight starts from a GeodeticStart")
@@ -323,7 +323,7 @@ def _simulate_round(aircraft, start, inputs, duration, integrator, save_every, e
     if not (duration > 0 and math.isfinite(duration)):
         raise InputError(f"duration must be > 0, got {duration!r}")
     return simulate_round(aircraft, start, earth, inputs, duration, dt=integrator.dt,
-                          save_every=int(save_every), law=law)
+                          save_every=int(save_every), law=law, disturbances=disturbances)
 
 
 def _altitude_note(times, h):

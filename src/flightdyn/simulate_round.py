@@ -17,6 +17,7 @@ import numpy as np
 
 from .atmosphere import geopotential, isa
 from .dynamics import round_earth as re_
+from .dynamics.eom import P_AIR
 from .dynamics.params import pack
 from .dynamics.state import CONTROL_NAMES, CONTROL_UNITS, N_CONTROL
 from .earth.geodesy import (dcm_from_euler, dcm_from_quaternion, eci_from_ecef,
@@ -60,6 +61,14 @@ ROUND_OUTPUT = (
     ("vz_eci", "m/s", "inertial velocity, ECI z"),
     ("x_ecef", "m", "position, ECEF x"), ("y_ecef", "m", "position, ECEF y"),
     ("z_ecef", "m", "position, ECEF z"),
+    ("u_g", "m/s", "wind (air velocity relative to the Earth), body x"),
+    ("v_g", "m/s", "wind, body y"), ("w_g", "m/s", "wind, body z"),
+    ("p_g", "rad/s", "turbulence roll rate"), ("q_g", "rad/s", "turbulence pitch rate"),
+    ("r_g", "rad/s", "turbulence yaw rate"),
+    ("wind_n", "m/s", "wind, local north"), ("wind_e", "m/s", "wind, local east"),
+    ("wind_d", "m/s", "wind, local down"),
+    ("ground_speed", "m/s", "horizontal speed relative to the Earth"),
+    ("track", "rad", "track angle over the ground, from north"),
 )
 ROUND_OUTPUT_NAMES = tuple(n for n, _, _ in ROUND_OUTPUT) + CONTROL_NAMES
 ROUND_OUTPUT_UNITS = tuple(u for _, u, _ in ROUND_OUTPUT) + CONTROL_UNITS
@@ -137,11 +146,49 @@ def initial_state(start: GeodeticStart, earth: EarthModel) -> np.ndarray:
     return np.concatenate([r, v_i, quaternion_from_dcm(c_bi), omega, [0.0]])
 
 
+def air_parameters(aircraft, start: GeodeticStart, earth: EarthModel, air=None,
+                   dt: float | None = None):
+    """The packed parameters in the air ``air`` (:class:`flightdyn.disturbances.Disturbances`;
+    None or still: standard still air) and the run's description of it.  As on the flat
+    Earth, the gusts are flown through at the starting airspeed and the turbulence filters
+    take the starting airspeed and altitude; ``dt`` is needed for turbulence only."""
+    from .disturbances import air_block, resolve_turbulence
+    from .dynamics.params import with_air
+    P = pack(aircraft)
+    if air is None or air.still:
+        return P, {}
+    span = aircraft.geometry.b
+    steady = with_air(P, air_block(air.steady(), speed=1.0, altitude=start.h, span=span,
+                                   dt=None))
+    meta = {"disturbances": air.source or "given"}
+    if not air.time_varying:
+        return steady, meta
+    vt0 = airspeed_at(start, earth, steady)
+    if not vt0 > 0.0:
+        raise InputError("turbulence and gusts need a nonzero starting airspeed")
+    meta["gust_speed"] = vt0
+    turb = resolve_turbulence(air, speed=vt0, altitude=start.h, span=span)
+    if turb is not None:
+        meta["turbulence"] = turb.as_dict()
+    return with_air(P, air_block(air, speed=vt0, altitude=start.h, span=span, dt=dt)), meta
+
+
+def airspeed_at(start: GeodeticStart, earth: EarthModel, P) -> float:
+    """True airspeed at ``start`` in the steady air of ``P`` (the kernels' own value)."""
+    x = initial_state(start, earth)[None, :]
+    aux = np.empty((1, re_.N_AUX))
+    re_.outputs_at(x, np.asarray(start.controls, float)[None, :], P, earth.pack(),
+                   np.empty((1, re_.N_STATE)), aux)
+    return float(aux[0, re_.R_VT])
+
+
 def fly(aircraft, start: GeodeticStart, earth: EarthModel, inputs=(), duration=10.0, *,
-        dt=0.01, save_every=1, law=None):
-    """Integrate from ``start``; returns (times, states, controls, status, P, E).  With a
-    control law (:class:`flightdyn.fcs.daveml_law.RoundLaw`) the law sets the controls at
-    every RK4 stage, and the states carry the law's after the 14 round-Earth ones."""
+        dt=0.01, save_every=1, law=None, air=None):
+    """Integrate from ``start`` in the air ``air`` (None: still); returns (times, states,
+    controls, status, P, E), the controls with the disturbance columns behind them when
+    there are turbulence or gusts.  With a control law
+    (:class:`flightdyn.fcs.daveml_law.RoundLaw`) the law sets the controls at every RK4
+    stage, and the states carry the law's after the 14 round-Earth ones."""
     from .simulate import _control_history
     if aircraft.aero.kernel_kind < 0:
         raise InputError(f"{aircraft.aero.describe()} has no numba kernel; the round-Earth "
@@ -149,13 +196,21 @@ def fly(aircraft, start: GeodeticStart, earth: EarthModel, inputs=(), duration=1
     n = int(round(duration / dt))
     if n < 1 or abs(n * dt - duration) > 1e-9 * max(1.0, duration):
         raise InputError(f"duration {duration} s is not a whole number of steps of dt = {dt} s")
-    P, E = pack(aircraft), earth.pack()
+    if law is not None and air is not None and air.time_varying:
+        raise InputError("a DAVE-ML control law over the round Earth flies in steady air "
+                         "(wind, shear, temperature offset): turbulence and gusts are not "
+                         "in its loop yet")
+    P, _ = air_parameters(aircraft, start, earth, air, dt)
+    E = earth.pack()
     x0 = initial_state(start, earth)
     t_k = np.arange(n) * dt
     stages = np.column_stack([t_k, t_k + 0.5 * dt, t_k + dt - 1e-9 * dt]).ravel()
     if law is not None:
         return _fly_law(law, x0, stages, P, E, dt, n, save_every)
     controls_rk, _ = _control_history(start.controls, inputs, stages, aircraft.limits)
+    dist = disturbance_history(P, n, dt)
+    if dist is not None:
+        controls_rk = np.ascontiguousarray(np.hstack([controls_rk, dist[:3 * n]]))
     states = np.empty((n // save_every + 1, re_.N_STATE))
     status, done, x = re_.rk4_run(x0, controls_rk, P, E, dt, n, save_every, states, 0)
     idx = np.arange(len(states)) * save_every
@@ -164,7 +219,22 @@ def fly(aircraft, start: GeodeticStart, earth: EarthModel, inputs=(), duration=1
         states, idx = np.vstack([states[:count], x]), np.append(idx[:count], done)
     times = idx * dt
     controls, _ = _control_history(start.controls, inputs, times, aircraft.limits)
+    if dist is not None:
+        controls = np.hstack([controls, dist[3 * idx]])
     return times, states, controls, status, P, E
+
+
+def disturbance_history(P, n: int, dt: float):
+    """Turbulence and gusts at the 3 n + 1 control-sample instants, the flat Earth's
+    (:func:`flightdyn.disturbances.kernels.disturbance_history`); None in steady air."""
+    from .disturbances.kernels import N_DIST, time_varying
+    from .disturbances.kernels import disturbance_history as history
+    o = int(P[P_AIR])
+    if not time_varying(P, o):
+        return None
+    out = np.zeros((3 * n + 1, N_DIST))
+    history(P, o, n, dt, out)
+    return out
 
 
 def _fly_law(law, x0, stages, P, E, dt, n, save_every):
@@ -190,6 +260,7 @@ def outputs(aircraft, earth: EarthModel, states, controls, P, E) -> np.ndarray:
     xdot = np.empty((n, re_.N_STATE))
     aux = np.empty((n, re_.N_AUX))
     re_.outputs_at(states, np.ascontiguousarray(controls), P, E, xdot, aux)
+    controls = controls[:, :N_CONTROL]
     lat = np.arctan2(aux[:, re_.R_SLAT], aux[:, re_.R_CLAT])
     lon = np.arctan2(aux[:, re_.R_SLON], aux[:, re_.R_CLON])
     h = aux[:, re_.R_H]
@@ -213,20 +284,25 @@ def outputs(aircraft, earth: EarthModel, states, controls, P, E) -> np.ndarray:
         lat, lon, h, v_ned, phi, theta, psi, w_bi, w_bn,
         aux[:, [re_.R_VT, re_.R_ALPHA, re_.R_BETA, re_.R_QBAR, re_.R_MACH, re_.R_RHO]],
         atm[:, 1], atm[:, 0], aux[:, re_.R_A_SOUND], g, -v_ned[:, 2], f_aero,
-        aux[:, [re_.R_L, re_.R_M, re_.R_N]], r_i, v_i, r_e, controls])
+        aux[:, [re_.R_L, re_.R_M, re_.R_N]], r_i, v_i, r_e, aux[:, re_.R_UG:re_.R_WD + 1],
+        np.hypot(v_ned[:, 0], v_ned[:, 1]), np.arctan2(v_ned[:, 1], v_ned[:, 0]), controls])
 
 
 def simulate_round(aircraft, start: GeodeticStart, earth: EarthModel, inputs=(),
-                   duration=10.0, *, dt=0.01, save_every=1, law=None):
+                   duration=10.0, *, dt=0.01, save_every=1, law=None, disturbances=None):
     """A :class:`~flightdyn.simulate.TimeHistory` of a round-Earth flight; with a control
     ``law`` (:func:`flightdyn.fcs.daveml_law.build_law`) the controls are the law's, and
-    its commands and states are channels too."""
+    its commands and states are channels too.  ``disturbances``
+    (:func:`flightdyn.load_disturbances`) is the air: the wind is given in the local NED
+    frame and moves with the rotating Earth (docs/equations.md, "Wind over the round
+    Earth")."""
     from .simulate import TimeHistory
     if law is not None and inputs:
         raise InputError("with a control law in the loop, inputs drive its commands "
                          "([[fcs.command]]), not the surfaces")
     times, states, controls, status, P, E = fly(aircraft, start, earth, inputs, duration,
-                                                dt=dt, save_every=save_every, law=law)
+                                                dt=dt, save_every=save_every, law=law,
+                                                air=disturbances)
     data = outputs(aircraft, earth, states[:, :re_.N_STATE], controls, P, E)
     desc = {n: d for n, _, d in ROUND_OUTPUT}
     names, units = ROUND_OUTPUT_NAMES, ROUND_OUTPUT_UNITS
@@ -250,6 +326,7 @@ def simulate_round(aircraft, start: GeodeticStart, earth: EarthModel, inputs=(),
                          for n, u in zip(names, units)}}
     if law is not None:
         meta["fcs"] = law.describe()
+    meta.update(air_parameters(aircraft, start, earth, disturbances, dt)[1])
     message = ""
     if status != re_.STATUS_OK:
         message = f"stopped at t = {times[-1]:.6g} s: the state became NaN or infinite"

@@ -49,14 +49,17 @@ def local_accelerations(aircraft, start, earth, P=None, E=None) -> np.ndarray:
     return np.concatenate([vdot_ned, xdot[10:13]])
 
 
-def trim_round(aircraft, start, earth, free=("theta", "dT", "de")):
+def trim_round(aircraft, start, earth, free=("theta", "dT", "de"), disturbances=None):
     """``start`` with the ``free`` variables set to minimise the 2-norm of the six
     accelerations of :func:`local_accelerations` (as the NESC procedure does: with the roll
-    angle held, the Coriolis acceleration of a wings-level flight remains).  Raises
+    angle held, the Coriolis acceleration of a wings-level flight remains), in the steady
+    part of ``disturbances`` (the aerodynamics see the air-relative motion).  Raises
     TrimError when a free variable ends on its limit or the search fails."""
     from scipy.optimize import least_squares
+    from .simulate_round import air_parameters
     free = tuple(free)
-    P, E = pack(aircraft), earth.pack()
+    air = None if disturbances is None else disturbances.steady()
+    P, E = air_parameters(aircraft, start, earth, air)[0], earth.pack()
     lo = np.array([aircraft.limits.lower[_CONTROL_INDEX[n]] if n in _CONTROL_INDEX
                    else -np.pi / 2 for n in free])
     hi = np.array([aircraft.limits.upper[_CONTROL_INDEX[n]] if n in _CONTROL_INDEX

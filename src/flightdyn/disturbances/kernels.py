@@ -26,6 +26,7 @@ from .._jit import kernel
  W_NTABLE, W_NFILTER, W_SEED, W_NGUST, W_V0, W_STEP, W_STEADY) = range(16)
 W_HEADER = 16
 SHEAR_CODES = {"none": 0.0, "power": 1.0, "log": 2.0, "table": 3.0}
+SHEAR_COMPONENTS = 4.0    # a table of north, east, down components against height
 N_NOISE = 4                 # independent white-noise inputs of the forming filters
 N_DIST = 15                 # disturbance vector behind the controls
 D_RATE = 9                  # first gust rate in it
@@ -67,58 +68,124 @@ def wind_speed_at(P, o, h):
     return P[t + 2 * n_tab - 1] + 0.0 * h, 0.0 * h
 
 
+@kernel
+def wind_components_at(P, o, h):
+    """(W_N, W_E, W_D, dW_N/dh, dW_E/dh, dW_D/dh): the component table of the shear
+    (heights, then the north, east and down columns), linear between its heights and
+    constant beyond."""
+    n_tab = int(P[o + W_NTABLE])
+    t = o + W_HEADER
+    hg = h - P[o + W_GROUND]
+    z = 0.0 * h
+    if hg.real <= P[t]:
+        return (P[t + n_tab] + z, P[t + 2 * n_tab] + z, P[t + 3 * n_tab] + z, z, z, z)
+    for i in range(n_tab - 1):
+        h1 = P[t + i + 1]
+        if hg.real <= h1:
+            h0 = P[t + i]
+            inv = 1.0 / (h1 - h0)
+            a = t + n_tab + i
+            b = a + n_tab
+            c = b + n_tab
+            sn = (P[a + 1] - P[a]) * inv
+            se = (P[b + 1] - P[b]) * inv
+            sd = (P[c + 1] - P[c]) * inv
+            return (P[a] + sn * (hg - h0), P[b] + se * (hg - h0), P[c] + sd * (hg - h0),
+                    sn + z, se + z, sd + z)
+    m = t + n_tab - 1
+    return P[m + n_tab] + z, P[m + 2 * n_tab] + z, P[m + 3 * n_tab] + z, z, z, z
+
+
+@kernel
+def table_length(P, o):
+    """Number of values of the air block's shear table (after the header)."""
+    n = int(P[o + W_NTABLE])
+    return 4 * n if P[o + W_SHEAR] == SHEAR_COMPONENTS else 2 * n
+
+
 @kernel(inline="always")
-def body_wind(x, ctrl, P, o, trig):
-    """The wind seen at state x (o > 0): (u_g, v_g, w_g, p_g, q_g, r_g, W_N, W_E, W_D,
-    du_g, dv_g, dw_g).  Velocities are the air's velocity over the ground, in body axes
-    and in North-East-Down axes; p_g, q_g, r_g the turbulence's rotational components;
-    the last three the rate of the body-axis wind: its Earth-axis part W_e (steady wind
-    and Earth-axis gusts) gives -omega x T_be W_e + T_be (dW_e/dh hdot + the gusts' rate),
-    the body-axis gusts their time rate, the turbulence none (module docstring).  Without
-    steady wind (``W_STEADY`` 0) and Earth-axis gusts nothing is rotated.
-    ``trig`` = (sin phi, cos phi, sin theta, cos theta, sin psi, cos psi)."""
-    z = 0.0 * x[0]
-    ub, vb, wb, pg, qg, rg, dub, dvb, dwb = z, z, z, z, z, z, z, z, z
-    wn, we, wd = z, z, z
+def earth_wind(ctrl, P, o, h, hdot, z):
+    """The wind in North-East-Down axes at altitude h, climbing at hdot: (W_N, W_E, W_D,
+    their time rates, whether any of them is nonzero).  The steady wind and its shear
+    (the rate is dW/dh hdot) plus the Earth-axis gusts of the disturbance vector behind
+    the controls (:func:`body_wind`); ``z`` is a zero of the state's type."""
     en, ee, ed, gn, ge, gd = z, z, z, z, z, z
-    gusty = ctrl.shape[0] > N_CONTROL               # turbulence and gusts of this instant
-    c = N_CONTROL
-    if gusty:
+    wn, we, wd = z, z, z
+    if ctrl.shape[0] > N_CONTROL:                   # turbulence and gusts of this instant
+        c = N_CONTROL
         en, ee, ed = ctrl[c + 6] + z, ctrl[c + 7] + z, ctrl[c + 8] + z
         gn, ge = ctrl[c + D_RATE + 3] + z, ctrl[c + D_RATE + 4] + z
         gd = ctrl[c + D_RATE + 5] + z
     steady = P[o + W_STEADY] != 0.0
     if steady:
-        speed, dspeed = wind_speed_at(P, o, x[11])
-        dn, de = P[o + W_DIR_N], P[o + W_DIR_E]
-        wn, we, wd = speed * dn, speed * de, P[o + W_DOWN] + 0.0 * speed
-        # the climb through the shear: hdot of (25)-(27)
-        hdot = x[0] * trig[2] - x[1] * trig[3] * trig[0] - x[2] * trig[3] * trig[1]
-        gn, ge = gn + dspeed * dn * hdot, ge + dspeed * de * hdot
+        if P[o + W_SHEAR] == SHEAR_COMPONENTS:
+            wn, we, wd, sn, se, sd = wind_components_at(P, o, h)
+            gn, ge, gd = gn + sn * hdot, ge + se * hdot, gd + sd * hdot
+        else:
+            speed, dspeed = wind_speed_at(P, o, h)
+            dn, de = P[o + W_DIR_N], P[o + W_DIR_E]
+            wn, we, wd = speed * dn, speed * de, P[o + W_DOWN] + 0.0 * speed
+            gn, ge = gn + dspeed * dn * hdot, ge + dspeed * de * hdot
     wn, we, wd = wn + en, we + ee, wd + ed
-    if steady or (en.real != 0.0 or ee.real != 0.0 or ed.real != 0.0 or gn.real != 0.0
-                  or ge.real != 0.0 or gd.real != 0.0):
-        sph, cph, sth, cth, sps, cps = trig        # of (phi, theta, psi)
-        # Earth -> body direction cosines (rows: body x, y, z).
-        t11, t12, t13 = cth * cps, cth * sps, -sth
-        t21, t22 = sph * sth * cps - cph * sps, sph * sth * sps + cph * cps
-        t23 = sph * cth
-        t31, t32 = cph * sth * cps + sph * sps, cph * sth * sps - sph * cps
-        t33 = cph * cth
-        ub = t11 * wn + t12 * we + t13 * wd
-        vb = t21 * wn + t22 * we + t23 * wd
-        wb = t31 * wn + t32 * we + t33 * wd
-        p, q, r = x[3], x[4], x[5]
-        dub = -(q * wb - r * vb) + t11 * gn + t12 * ge + t13 * gd
-        dvb = -(r * ub - p * wb) + t21 * gn + t22 * ge + t23 * gd
-        dwb = -(p * vb - q * ub) + t31 * gn + t32 * ge + t33 * gd
-    if gusty:
+    moving = steady or (en.real != 0.0 or ee.real != 0.0 or ed.real != 0.0 or gn.real != 0.0
+                        or ge.real != 0.0 or gd.real != 0.0)
+    return wn, we, wd, gn, ge, gd, moving
+
+
+@kernel(inline="always")
+def wind_in_body(T, p, q, r, wn, we, wd, gn, ge, gd):
+    """The wind (W_N, W_E, W_D) and its time rate (gn, ge, gd) in body axes, ``T`` the
+    nine direction cosines NED -> body (row by row) and (p, q, r) the body's angular rate
+    relative to the NED axes: (u_g, v_g, w_g, and their body-axis rates
+    -omega x W_b + T dW/dt)."""
+    t11, t12, t13, t21, t22, t23, t31, t32, t33 = T
+    ub = t11 * wn + t12 * we + t13 * wd
+    vb = t21 * wn + t22 * we + t23 * wd
+    wb = t31 * wn + t32 * we + t33 * wd
+    dub = -(q * wb - r * vb) + t11 * gn + t12 * ge + t13 * gd
+    dvb = -(r * ub - p * wb) + t21 * gn + t22 * ge + t23 * gd
+    dwb = -(p * vb - q * ub) + t31 * gn + t32 * ge + t33 * gd
+    return ub, vb, wb, dub, dvb, dwb
+
+
+@kernel(inline="always")
+def with_body_gusts(ctrl, z, ub, vb, wb, dub, dvb, dwb, wn, we, wd):
+    """The twelve wind values of :func:`body_wind` from the rotated Earth-axis wind, with
+    the body-axis gusts, turbulence and its rates of the disturbance vector added."""
+    pg, qg, rg = z, z, z
+    if ctrl.shape[0] > N_CONTROL:
+        c = N_CONTROL
         ub, vb, wb = ub + ctrl[c], vb + ctrl[c + 1], wb + ctrl[c + 2]
         pg, qg, rg = ctrl[c + 3] + z, ctrl[c + 4] + z, ctrl[c + 5] + z
         dub = dub + ctrl[c + D_RATE]
         dvb = dvb + ctrl[c + D_RATE + 1]
         dwb = dwb + ctrl[c + D_RATE + 2]
     return ub, vb, wb, pg, qg, rg, wn, we, wd, dub, dvb, dwb
+
+
+@kernel(inline="always")
+def body_wind(x, ctrl, P, o, trig):
+    """The wind seen at flat-Earth state x (o > 0): (u_g, v_g, w_g, p_g, q_g, r_g, W_N,
+    W_E, W_D, du_g, dv_g, dw_g).  Velocities are the air's velocity over the ground, in body
+    axes and in North-East-Down axes; p_g, q_g, r_g the turbulence's rotational components;
+    the last three the rate of the body-axis wind: its Earth-axis part W_e (steady wind
+    and Earth-axis gusts) gives -omega x T_be W_e + T_be (dW_e/dh hdot + the gusts' rate),
+    the body-axis gusts their time rate, the turbulence none (module docstring).  Without
+    steady wind (``W_STEADY`` 0) and Earth-axis gusts nothing is rotated.
+    ``trig`` = (sin phi, cos phi, sin theta, cos theta, sin psi, cos psi).  The round-Earth
+    equations compose the same three stages with their own frames."""
+    z = 0.0 * x[0]
+    sph, cph, sth, cth, sps, cps = trig        # of (phi, theta, psi)
+    hdot = x[0] * sth - x[1] * cth * sph - x[2] * cth * cph     # of (25)-(27)
+    wn, we, wd, gn, ge, gd, moving = earth_wind(ctrl, P, o, x[11], hdot, z)
+    ub, vb, wb, dub, dvb, dwb = z, z, z, z, z, z
+    if moving:
+        # Earth -> body direction cosines (rows: body x, y, z).
+        T = (cth * cps, cth * sps, -sth,
+             sph * sth * cps - cph * sps, sph * sth * sps + cph * cps, sph * cth,
+             cph * sth * cps + sph * sps, cph * sth * sps - sph * cps, cph * cth)
+        ub, vb, wb, dub, dvb, dwb = wind_in_body(T, x[3], x[4], x[5], wn, we, wd, gn, ge, gd)
+    return with_body_gusts(ctrl, z, ub, vb, wb, dub, dvb, dwb, wn, we, wd)
 
 
 # ---------------------------------------------------------------------------------------
@@ -167,7 +234,7 @@ def filter_offsets(P, o):
     Phi (both), of Gamma (both), then of C, skip the filters' structural zeros (their
     blocks)."""
     nz = int(P[o + W_NFILTER])
-    a = o + W_HEADER + 2 * int(P[o + W_NTABLE])
+    a = o + W_HEADER + table_length(P, o)
     b = a + nz * nz
     c = b + nz * N_NOISE
     d = c + nz * nz

@@ -15,6 +15,7 @@ from .model import (GUST_AXES, GUST_FRAMES, GUST_SHAPES, INTENSITIES, SHEAR_MODE
                     TURBULENCE_MODELS, Disturbances, Gust, Shear, Turbulence, Wind)
 
 TABLES = ("atmosphere", "wind", "shear", "turbulence", "gust")
+COMPONENTS = ("north", "east", "down")   # a [shear] table of the wind's NED components
 
 
 def load_disturbances(path: str | Path) -> Disturbances:
@@ -57,6 +58,12 @@ def _wind(s: Section | None, shear: Shear) -> Wind:
     if s is None:
         return Wind()
     s.check_unknown(("speed", "from", "vertical"))
+    if shear.components:
+        given = [key for key in ("speed", "from", "vertical") if s.has(key)]
+        if given:
+            raise s.error(given[0], "the [shear] table gives the wind's north, east and "
+                                    "down components at each height; [wind] then gives "
+                                    "nothing")
     if shear.model == "table" and s.has("speed"):
         raise s.error("speed", "the [shear] table gives the wind speed at each height; "
                                "give only 'from' (and 'vertical') in [wind]")
@@ -70,22 +77,12 @@ def _shear(s: Section | None) -> Shear:
     if s is None:
         return Shear()
     s.check_unknown(("model", "reference_height", "ground_roughness", "exponent",
-                     "ground_elevation", "heights", "speeds"))
+                     "ground_elevation", "heights", "speeds") + COMPONENTS)
     model = s.string("model", required=True, choices=SHEAR_MODELS)
     ground = s.number("ground_elevation", default=0.0, dimension="length")
     if model == "table":
-        heights = _list(s, "heights", "length")
-        speeds = _list(s, "speeds", "speed")
-        if len(heights) < 2 or len(heights) != len(speeds):
-            raise s.error("heights", "a shear table needs 'heights' and 'speeds' of the same "
-                                     "length, at least two points")
-        if any(b <= a for a, b in zip(heights, heights[1:])):
-            raise s.error("heights", "shear table 'heights' must increase strictly")
-        if any(v < 0.0 for v in speeds):
-            raise s.error("speeds", "shear table 'speeds' must be >= 0")
-        return Shear("table", ground_elevation=ground, heights=tuple(heights),
-                     speeds=tuple(speeds))
-    for key in ("heights", "speeds"):
+        return _shear_table(s, ground)
+    for key in ("heights", "speeds") + COMPONENTS:
         if s.has(key):
             raise s.error(key, f"'{key}' belongs to model = \"table\", not {model!r}")
     href = s.number("reference_height", default=6.096, dimension="length", positive=True)
@@ -97,6 +94,31 @@ def _shear(s: Section | None) -> Shear:
                                           f"the ground roughness z0 ({z0:g} m): the log law "
                                           "has no wind at or below z0")
     return Shear(model, href, exponent, z0, ground)
+
+
+def _shear_table(s: Section, ground: float) -> Shear:
+    """``model = "table"``: 'speeds' (along [wind] 'from', >= 0) or the components
+    'north', 'east', 'down' (any of them, signed) at each of 'heights'."""
+    heights = _list(s, "heights", "length")
+    given = [key for key in COMPONENTS if s.has(key)]
+    if given and s.has("speeds"):
+        raise s.error(given[0], "give the table's 'speeds' or its components 'north', "
+                                "'east', 'down', not both")
+    columns = {key: _list(s, key, "speed") for key in (given or ["speeds"])}
+    for key, values in columns.items():
+        if len(heights) < 2 or len(heights) != len(values):
+            raise s.error("heights", f"a shear table needs 'heights' and '{key}' of the "
+                                     "same length, at least two points")
+    if any(b <= a for a, b in zip(heights, heights[1:])):
+        raise s.error("heights", "shear table 'heights' must increase strictly")
+    if "speeds" in columns:
+        if any(v < 0.0 for v in columns["speeds"]):
+            raise s.error("speeds", "shear table 'speeds' must be >= 0 (a wind that changes "
+                                    "sign or turns: give 'north', 'east', 'down')")
+        return Shear("table", ground_elevation=ground, heights=tuple(heights),
+                     speeds=tuple(columns["speeds"]))
+    return Shear("table", ground_elevation=ground, heights=tuple(heights),
+                 **{key: tuple(values) for key, values in columns.items()})
 
 
 def _list(s: Section, key: str, dimension: str) -> list[float]:

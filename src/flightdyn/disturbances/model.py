@@ -45,7 +45,11 @@ class Shear:
     * ``log``: W(h_g) = W_ref ln(h_g / z0) / ln(h_ref / z0), MIL-F-8785C 3.7.2.3,
       with z0 = ``ground_roughness`` (0.15 ft for flight phase C, 2 ft otherwise);
       no wind at or below z0,
-    * ``table``: linear interpolation in (``heights``, ``speeds``), constant beyond.
+    * ``table``: linear interpolation in (``heights``, ``speeds``), constant beyond, the
+      wind blowing from ``Wind.from_direction``; or, with ``components`` set, a table of
+      the wind's North, East and Down components (``north``, ``east``, ``down``, m/s)
+      against the heights, linear between them and constant beyond: a wind that turns or
+      changes sign with height.
     """
 
     model: str = "none"
@@ -55,6 +59,14 @@ class Shear:
     ground_elevation: float = 0.0
     heights: tuple[float, ...] = ()
     speeds: tuple[float, ...] = ()
+    north: tuple[float, ...] = ()
+    east: tuple[float, ...] = ()
+    down: tuple[float, ...] = ()
+
+    @property
+    def components(self) -> bool:
+        """Whether the table gives the North, East, Down components (not a speed)."""
+        return self.model == "table" and bool(self.north or self.east or self.down)
 
 
 @dataclass(frozen=True)

@@ -67,14 +67,20 @@ def air_block(air: Disturbances, *, speed: float, altitude: float, span: float,
     head[k.W_DIR_E] = -math.sin(w.from_direction)
     head[k.W_DOWN] = -w.vertical
     head[k.W_SPEED] = w.speed
-    steady = w.speed != 0.0 or w.vertical != 0.0 or (sh.model == "table"
-                                                   and any(sh.speeds))
+    steady = w.speed != 0.0 or w.vertical != 0.0 or (sh.model == "table" and any(
+        sh.speeds + sh.north + sh.east + sh.down))
     head[k.W_STEADY] = 1.0 if steady else 0.0       # 0: the kernels rotate nothing
-    head[k.W_SHEAR] = k.SHEAR_CODES[sh.model]
+    head[k.W_SHEAR] = k.SHEAR_COMPONENTS if sh.components else k.SHEAR_CODES[sh.model]
     head[k.W_HREF] = sh.reference_height
     head[k.W_SHEAR_PARAM] = sh.exponent if sh.model == "power" else sh.ground_roughness
     head[k.W_GROUND] = sh.ground_elevation
-    table = np.concatenate([sh.heights, sh.speeds]) if sh.model == "table" else np.zeros(0)
+    table = np.zeros(0)
+    if sh.components:
+        zero = (0.0,) * len(sh.heights)
+        table = np.concatenate([sh.heights, sh.north or zero, sh.east or zero,
+                                sh.down or zero])
+    elif sh.model == "table":
+        table = np.concatenate([sh.heights, sh.speeds])
     head[k.W_NTABLE] = len(sh.heights) if sh.model == "table" else 0
     head[k.W_V0] = speed
     parts = [head, table]

@@ -12,6 +12,8 @@ import numpy as np
 from numba import njit, prange
 
 from .._jit import kernel
+from ..disturbances.kernels import time_varying
+from . import eom
 from . import round_earth as re_
 from .batch import BatchInputs, controls_at, input_arrays, run_over_aircraft
 from .state import N_CONTROL
@@ -70,7 +72,8 @@ def run_batch_round(P, E, x0, controls, inputs: BatchInputs | None = None, *, dt
                     n_steps: int, lower, upper, record_every: int = 1,
                     parallel: bool = True):
     """Integrate N aircraft over the Earth ``E`` (:meth:`EarthModel.pack`): ``P`` (N,
-    n_params) packed parameters, ``x0`` (N, 14) round-Earth states
+    n_params) packed parameters (with the air block of a steady wind:
+    :func:`flightdyn.simulate_round.air_parameters`), ``x0`` (N, 14) round-Earth states
     (:func:`flightdyn.simulate_round.initial_state`), ``controls`` (N, 4) start controls.
     Returns (states (N, n_steps // record_every + 1, 14) with NaN after a stop, status (N,),
     steps done (N,))."""
@@ -80,6 +83,11 @@ def run_batch_round(P, E, x0, controls, inputs: BatchInputs | None = None, *, dt
     if P.ndim != 2 or P.shape[0] != n or x0.shape != (n, re_.N_STATE):
         raise ValueError(f"P must be (N, n_params) and x0 (N, {re_.N_STATE}); got {P.shape}, "
                          f"{x0.shape}")
+    o = P[:, eom.P_AIR].astype(int)
+    if any(time_varying(P[i], o[i]) for i in range(n)):
+        raise ValueError("the round-Earth batch flies in steady air (wind, shear, "
+                         "temperature offset in each P row); turbulence and gusts over the "
+                         "round Earth fly one aircraft at a time (flightdyn.simulate)")
     record_every = int(record_every)
     if record_every < 1:
         raise ValueError("record_every must be a positive integer")

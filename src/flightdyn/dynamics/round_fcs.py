@@ -25,7 +25,7 @@ from __future__ import annotations
 import numpy as np
 
 from .._jit import kernel
-from ..atmosphere import density_and_sound_speed, geopotential
+from ..atmosphere import density_and_sound_speed
 from ..daveml.kernel import PR_INIT, PR_NREGS, run_program
 from ..earth.geodesy import geodetic_from_ecef
 from ..earth.model import E_A, E_E2, E_OMEGA
@@ -69,8 +69,9 @@ L_HEADER = L_UPPER + N_CONTROL
 
 
 @kernel
-def law_channels(x, cmd, L, E, ch):
-    """The law channels ``LC_*`` at round-Earth state x (commands ``cmd`` for the course)."""
+def law_channels(x, cmd, P, L, E, ch):
+    """The law channels ``LC_*`` at round-Earth state x (commands ``cmd`` for the course);
+    the air data relative to the air (the steady wind of ``P``, as the equations see it)."""
     rx, ry, rz, vx, vy, vz = x[0], x[1], x[2], x[3], x[4], x[5]
     q0, q1, q2, q3 = x[6], x[7], x[8], x[9]
     omega = E[E_OMEGA]
@@ -84,46 +85,22 @@ def law_channels(x, cmd, L, E, ch):
     b31 = 2.0 * (q1 * q3 + q0 * q2) * k
     b32 = 2.0 * (q2 * q3 - q0 * q1) * k
     b33 = (q0 * q0 - q1 * q1 - q2 * q2 + q3 * q3) * k
+    cb = (b11, b12, b13, b21, b22, b23, b31, b32, b33)
     ce, se = np.cos(x[13]), np.sin(x[13])
     clat, slat, clon, slon, h = geodetic_from_ecef(ce * rx + se * ry, ce * ry - se * rx, rz,
                                                    E[E_A], E[E_E2])
-    # C_ni = C_ne C_ei: rows north, east, down in ECI axes
-    n1, n2, n3 = -slat * clon, -slat * slon, clat
-    e1, e2, e3 = -slon, clon, 0.0
-    d1, d2, d3 = -clat * clon, -clat * slon, -slat
-    a1, a2 = n1 * ce - n2 * se, n1 * se + n2 * ce
-    n1, n2 = a1, a2
-    a1, a2 = e1 * ce - e2 * se, e1 * se + e2 * ce
-    e1, e2 = a1, a2
-    a1, a2 = d1 * ce - d2 * se, d1 * se + d2 * ce
-    d1, d2 = a1, a2
     wx, wy, wz = vx + omega * ry, vy - omega * rx, vz          # velocity relative to Earth
-    vn = n1 * wx + n2 * wy + n3 * wz
-    ve = e1 * wx + e2 * wy + e3 * wz
-    vd = d1 * wx + d2 * wy + d3 * wz
-    # C_bn = C_bi C_in: element (i, j) = row i of C_bi . axis j of NED (in ECI)
-    c11 = b11 * n1 + b12 * n2 + b13 * n3
-    c12 = b11 * e1 + b12 * e2 + b13 * e3
-    c13 = b11 * d1 + b12 * d2 + b13 * d3
-    c21 = b21 * n1 + b22 * n2 + b23 * n3
-    c22 = b21 * e1 + b22 * e2 + b23 * e3
-    c23 = b21 * d1 + b22 * d2 + b23 * d3
-    c31 = b31 * n1 + b32 * n2 + b33 * n3
-    c32 = b31 * e1 + b32 * e2 + b33 * e3
-    c33 = b31 * d1 + b32 * d2 + b33 * d3
-    # angular rate of NED relative to inertial space, NED axes: Earth rate + transport rate
-    w2 = 1.0 - E[E_E2] * slat * slat
-    r_n = E[E_A] / np.sqrt(w2)
-    r_m = E[E_A] * (1.0 - E[E_E2]) / (w2 * np.sqrt(w2))
-    wn = omega * clat + ve / (r_n + h)
-    we = -vn / (r_m + h)
-    wd = -omega * slat - ve * (slat / clat) / (r_n + h)
+    nax, eax, dax = re_.ned_axes(ce, se, clat, slat, clon, slon)
+    cbn, vn, ve, vd, wn, we, wd = re_.local_frame(cb, nax, eax, dax, clat, slat, h, wx, wy,
+                                                  wz, E)
+    c11, c12, c13, c21, c22, c23, c31, c32, c33 = cbn
     p, q, r = x[10], x[11], x[12]
-    u = b11 * wx + b12 * wy + b13 * wz
-    v = b21 * wx + b22 * wy + b23 * wz
-    w = b31 * wx + b32 * wy + b33 * wz
+    air = re_.the_air(x, x[:0], P, E, cb, ce, se, clat, slat, clon, slon, h, wx, wy, wz)
+    u = b11 * wx + b12 * wy + b13 * wz - air[0]
+    v = b21 * wx + b22 * wy + b23 * wz - air[1]
+    w = b31 * wx + b32 * wy + b33 * wz - air[2]
     vt, alpha, beta = eom.air_angles(u, v, w)
-    rho, a_sound = density_and_sound_speed(geopotential(h))
+    rho, a_sound = re_.atmosphere(P, h)
     rho0 = density_and_sound_speed(0.0)[0]
     ch[LC_H], ch[LC_VT], ch[LC_VEQ] = h, vt, vt * np.sqrt(rho / rho0)
     ch[LC_ALPHA], ch[LC_BETA] = alpha, beta
@@ -181,7 +158,7 @@ def law_controls(X, cmd, L, ch, regs, ctrl):
 @kernel(inline="always")
 def cl_dynamics(X, cmd, P, E, L, Xdot, aux, ch, regs, ctrl):
     """dX/dt of the closed loop; the controls the law set are left in ``ctrl``."""
-    law_channels(X, cmd, L, E, ch)
+    law_channels(X, cmd, P, L, E, ch)
     law_controls(X, cmd, L, ch, regs, ctrl)
     re_.dynamics(X, ctrl, P, E, Xdot, aux)
     j = int(L[L_STATE])
@@ -236,10 +213,10 @@ def cl_run(X0, cmds, P, E, L, dt, n_steps, save_every, states_out, controls_out)
 
 
 @kernel
-def law_at(X, cmd, L, E, ch, ctrl):
+def law_at(X, cmd, P, L, E, ch, ctrl):
     """The law channels and controls at one state (Python side: trim, commands)."""
     pr = int(L[L_PROGRAM])
     regs = np.empty(int(L[pr + PR_NREGS]))
     law_init(L, regs)
-    law_channels(X, cmd, L, E, ch)
+    law_channels(X, cmd, P, L, E, ch)
     law_controls(X, cmd, L, ch, regs, ctrl)

@@ -107,12 +107,15 @@ def _factor(model, v) -> float:
 
 
 def build_law(path, aircraft, controls, x0, earth_params, *, sas=True, autopilot=True,
-              commands=None, lateral_deviation="none", signals=()) -> RoundLaw:
+              commands=None, lateral_deviation="none", signals=(), P=None) -> RoundLaw:
     """Bind the DAVE-ML control law at ``path`` to ``aircraft``, trimmed at round-Earth
     state ``x0`` with ``controls`` (SI).  ``commands``: command name -> SI value or "trim"
     (the value at x0); ``lateral_deviation``: "none" (the command alone) or "cross_track"
-    (the integral of ``xtrack_rate`` plus the command)."""
+    (the integral of ``xtrack_rate`` plus the command).  ``P``: the aircraft's packed
+    parameters with the air it flies in (default: still air)."""
+    from ..dynamics.params import pack as pack_params
     path = Path(path)
+    P = pack_params(aircraft) if P is None else P
     model, _ = load_checked(path)
     commands = dict(commands or {})
     if lateral_deviation not in LATERAL_MODES:
@@ -162,13 +165,13 @@ def build_law(path, aircraft, controls, x0, earth_params, *, sas=True, autopilot
     base = np.zeros(len(names))
     ch = np.empty(rf.N_LAW_CHANNELS)
     ctrl = np.empty(N_CONTROL)
-    rf.law_at(X0, base, pack(packed), earth_params, ch, ctrl)
+    rf.law_at(X0, base, P, pack(packed), earth_params, ch, ctrl)
     for i, n in enumerate(names):
         value = commands.get(n, 0.0 if n == "lateral_deviation" else "trim")
         base[i] = _trim_command(n, ch) if value == "trim" else float(value)
 
     def law_out(prog):
-        rf.law_at(X0, base, pack(prog), earth_params, ch, ctrl)
+        rf.law_at(X0, base, P, pack(prog), earth_params, ch, ctrl)
         return ctrl.copy()
 
     packed = _solve_trims(path, packed, init, trims, controls, law_out)

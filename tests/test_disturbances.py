@@ -125,6 +125,35 @@ def test_wind_shear_profiles():
             assert dw == pytest.approx(wc.imag / 1e-30, rel=1e-12), (name, h)
 
 
+def test_wind_component_table(navion):
+    """The [shear] table of north, east, down components (a wind that turns and changes
+    sign with height): linear between heights, constant beyond, gradients by complex
+    step; on the flat Earth it flies as the speed table along [wind] 'from' where the two
+    describe the same wind."""
+    from flightdyn.disturbances import air_block
+    from flightdyn.disturbances.kernels import wind_components_at
+    heights, north, east, down = (0.0, 100.0, 300.0), (1.0, -2.0, 0.5), (-3.0, 4.0, 6.0), \
+        (0.0, 0.2, -0.4)
+    air = Disturbances(shear=Shear("table", heights=heights, north=north, east=east,
+                                   down=down, ground_elevation=10.0))
+    P = air_block(air, speed=50.0, altitude=0.0, span=10.0, dt=None)
+    for h in (-5.0, 13.0, 150.0, 250.0, 400.0):
+        got = wind_components_at(P, 0, h)
+        hg = min(max(h - 10.0, 0.0), 300.0)
+        want = [float(np.interp(hg, heights, col)) for col in (north, east, down)]
+        assert np.allclose(got[:3], want, rtol=1e-14, atol=1e-14), h
+        dc = wind_components_at(P, 0, complex(h, 1e-30))
+        assert np.allclose(got[3:], [c.imag / 1e-30 for c in dc[:3]], rtol=1e-12), h
+    tp = fd.trim(navion, fd.Condition(speed=50.0, altitude=300.0, gamma=math.radians(-3)))
+    speeds = Disturbances(wind=Wind(1.0, math.radians(270.0)),
+                          shear=Shear("table", heights=(0.0, 400.0), speeds=(2.0, 10.0)))
+    comps = Disturbances(shear=Shear("table", heights=(0.0, 400.0), east=(2.0, 10.0)))
+    a = fd.simulate(navion, tp, [], 5.0, disturbances=speeds)
+    b = fd.simulate(navion, tp, [], 5.0, disturbances=comps)
+    assert np.abs(a["wind_e"] - a["wind_e"][0]).max() > 0.1          # it flew the shear
+    assert np.allclose(a.data, b.data, rtol=1e-12, atol=1e-12)
+
+
 def test_one_minus_cosine_gust_shape(navion):
     """The 1 - cos gust: zero before, A/2 at x = d/2, A at x = d, zero after 2 d, with
     x = V0 (t - start); the body-axis w_g channel carries it."""
@@ -157,6 +186,16 @@ BAD = {
     "unknown key": ("[wind]\nspeed = 5.0\ndirection = 90.0\n", 3, "wind.direction",
                     "unknown key"),
     "unknown table": ("[winds]\nspeed = 5.0\n", 1, "winds", "unknown table"),
+    "negative table speed": ("[shear]\nmodel = 'table'\nheights = [0, 100]\n"
+                             "speeds = [-1, 2]\n", 4, "shear.speeds", "'north', 'east'"),
+    "speeds and components": ("[shear]\nmodel = 'table'\nheights = [0, 100]\n"
+                              "speeds = [1, 2]\neast = [-1, 2]\n", 5, "shear.east",
+                              "not both"),
+    "component table with wind": ("[wind]\nfrom = \"90deg\"\n[shear]\nmodel = 'table'\n"
+                                  "heights = [0, 100]\neast = [-1, 2]\n", 2, "wind.from",
+                                  "components"),
+    "component column length": ("[shear]\nmodel = 'table'\nheights = [0, 100]\n"
+                                "north = [1, 2, 3]\n", 3, "shear.heights", "'north'"),
 }
 
 

@@ -137,7 +137,9 @@ BAD = [
     ("[scenario]\naircraft = 'brick.toml'\n[initial]\n[run]\n", r"key 'run.duration': missing required key"),
     ("[scenario]\naircraft = 'brick.toml'\n[initial]\n[run]\nduration = 1\ndt = 0.3\n", r"s.toml:6: key 'run.dt': duration 1.0 s is not a whole number"),
     ("[scenario]\naircraft = 'brick.toml'\n[initial]\nalpha = 1\n[run]\nduration = 1\n", r"s.toml:4: key 'initial.alpha': unknown key"),
-    ("[scenario]\naircraft = 'brick.toml'\n[initial]\n[run]\nduration = 1\n[wind]\neast = 3\n", r"s.toml:6: key 'wind': \[wind\] needs a wind model"),
+    ("[scenario]\naircraft = 'brick.toml'\n[initial]\n[run]\nduration = 1\n[wind]\neast = 3\n", r"s.toml:6: key 'wind': the wind is a table of \[disturbances\]"),
+    ("[scenario]\naircraft = 'brick.toml'\ndisturbances = 'a.toml'\n[initial]\n[run]\nduration = 1\n[disturbances.wind]\nspeed = 1\n", r"s.toml:3: key 'scenario.disturbances': give \[scenario\] disturbances = FILE or a \[disturbances\] table, not both"),
+    ("[scenario]\naircraft = 'brick.toml'\n[initial]\n[run]\nduration = 1\n[disturbances.wind]\nspeed = \"-3kt\"\n", r"s.toml:7: key 'disturbances.wind.speed'.*>= 0"),
     ("[scenario]\naircraft = 'brick.toml'\n[earth]\nmodel = 'flat'\nrotating = true\n[initial]\n[run]\nduration = 1\n", r"s.toml:5: key 'earth.rotating': 'rotating' does not apply"),
     ("[scenario]\naircraft = 'brick.toml'\n[initial]\n[run]\nduration = 1\nsave_every = 0\n", r"s.toml:6: key 'run.save_every': 'save_every' must be a positive integer"),
     ("[scenario\naircraft = 'brick.toml'\n", r"s.toml: malformed TOML: .*line 1"),
@@ -186,6 +188,6 @@ def test_cli_checkcase_writes_comparison(tmp_path, capsys):
 def test_cli_checkcase_errors(tmp_path, capsys):
     assert main(["checkcase", "14"]) == 2
     assert "unknown check-case '14'" in capsys.readouterr().err
-    assert main(["checkcase", "07", "-o", str(tmp_path)]) == 2
-    assert "[wind] needs a wind model" in capsys.readouterr().err
+    assert main(["checkcase", "15", "-o", str(tmp_path)]) == 2
+    assert "circle_pole" in capsys.readouterr().err
     assert main(["checkcase", "01", "--data", str(tmp_path / "none")]) == 2

@@ -17,6 +17,7 @@ import numpy as np
 
 from .atmosphere import geopotential, isa
 from .dynamics import round_earth as re_
+from .disturbances.kernels import W_DT
 from .dynamics.eom import P_AIR
 from .dynamics.params import pack
 from .dynamics.state import CONTROL_NAMES, CONTROL_UNITS, N_CONTROL
@@ -275,6 +276,9 @@ def outputs(aircraft, earth: EarthModel, states, controls, P, E) -> np.ndarray:
     w_bi = states[:, 10:13]
     w_bn = w_bi - np.einsum("kij,kj->ki", c_bn, local_frame_rate(lat, h, v_ned, earth))
     atm = np.array([isa(geopotential(z)) for z in h])
+    o = int(P[P_AIR])
+    if o:                                         # ISA + dT: the standard pressure
+        atm[:, 0] += P[o + W_DT]
     g = np.linalg.norm(aux[:, [re_.R_GX, re_.R_GY, re_.R_GZ]], axis=1)
     m = aircraft.mass.mass
     f_aero = m * aux[:, [re_.R_FX, re_.R_FY, re_.R_FZ]]

@@ -116,17 +116,19 @@ def _shear_east(h):
 def test_case_matches_an_independent_high_accuracy_solution(flown, case, wind):
     """flightdyn's trajectory (RK4, dt = 0.01 s, the full 6-DOF round-Earth equations)
     against the reference over the 30 s.  The RK4 error at this step is far below the
-    tolerances (the drag time constant is ~30 s, the fastest dynamics the 2.5 s... of the
-    free fall's density change); what remains is the two atmosphere implementations'
-    constants (relative 1e-9) and the geodetic iteration: 1 mm in altitude, 1e-5 m/s in
-    velocity and airspeed, 1e-11 rad (0.06 mm) in latitude and longitude."""
+    tolerances (the fastest time scale, the drag's V/(2 g) ~ 13 s, is 1300 steps).  What
+    remains is the atmosphere's gas constant: the reference takes US 1976's defining
+    R*/M0 = 287.05307 J/(kg K), flightdyn 287.05287, a density 1.5e-7 lower at 30,000 ft
+    and so an airspeed 7.5e-8 higher near the terminal 263 m/s, 2.5e-5 m/s as measured:
+    the tolerances are 1e-4 m/s in velocity and airspeed, 1 mm in altitude and 1e-11 rad
+    (0.06 mm) in latitude and longitude."""
     res = flown[case]
     ref = reference(wind, res.time)
     got = np.column_stack([res[n] for n in ("lat", "lon", "h", "v_n", "v_e", "v_d", "Vt")])
     err = np.abs(got - ref).max(axis=0)
     assert err[0] < 1e-11 and err[1] < 1e-11, err[:2]
     assert err[2] < 1e-3, err[2]
-    assert np.all(err[3:] < 1e-5), err[3:]
+    assert np.all(err[3:] < 1e-4), err[3:]
     # the wind channels are the definition's wind at the altitude flown
     w = np.array([wind(h) for h in res["h"]])
     for i, name in enumerate(("wind_n", "wind_e", "wind_d")):
@@ -175,8 +177,11 @@ def test_component_table_equals_the_meteorological_wind(flown):
     sc = fd.load_scenario(case_scenario("07"))
     table = Disturbances(shear=Shear("table", heights=(0.0, 1e4), east=(20 * FT, 20 * FT)))
     res = fd.run(sc.with_changes(disturbances=table))
-    for name in ("lat", "lon", "h", "v_n", "v_e", "v_d", "Vt", "alpha"):
+    for name in ("lat", "lon", "h", "v_n", "v_e", "v_d", "Vt"):
         assert np.allclose(res[name], flown["07"][name], rtol=1e-12, atol=1e-12), name
+    # alpha from t > 0 (at release the sphere flies exactly sideways, where atan2(w, u)
+    # of the meteorological wind's 1e-16 north component is +-pi and the table's 0)
+    assert np.allclose(res["alpha"][1:], flown["07"]["alpha"][1:], rtol=1e-12, atol=1e-12)
 
 
 def test_round_batch_in_wind_reproduces_the_single_run():

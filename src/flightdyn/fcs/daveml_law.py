@@ -13,6 +13,8 @@ closed loop starts in equilibrium.
 
 from __future__ import annotations
 
+import itertools
+
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -231,8 +233,11 @@ def _solve_trims(path, packed, init, trims, controls, outputs_of):
     """Set the law's trim inputs so that its outputs at the trimmed start, with the
     augmentation and autopilot as configured, are the trimmed ``controls``: the start is
     an equilibrium of the closed loop, whatever design trim the file's gains assume.  The
-    mixer is affine in the trim inputs away from its limits: a Newton step on a small
-    finite-difference Jacobian, a second one for the rounding, then checked."""
+    mixer is affine in the trim inputs away from its limits: Newton steps on a small
+    finite-difference Jacobian, then checked.  Far from the file's design point (a trim in
+    wind, at another airspeed) the law's own limiters may hold an output at zero trim
+    inputs, where the Jacobian sees no slope: the steps then start from the point of a
+    coarse grid of trim inputs where the trims move the most outputs."""
     if not trims:
         return packed
     index = [init + r for r in trims.values()]
@@ -242,13 +247,29 @@ def _solve_trims(path, packed, init, trims, controls, outputs_of):
         prog[index] = z
         return outputs_of(prog)
 
-    z, h = np.zeros(len(index)), 1e-3
-    y0 = law_out(z)
-    J = np.column_stack([law_out(h * e) - y0 for e in np.eye(len(index))]) / h
-    rows = np.flatnonzero(np.any(J != 0.0, axis=1))     # the controls the trims move
+    h = 1e-3
+
+    def jacobian(z):
+        y = law_out(z)
+        return np.column_stack([law_out(z + h * e) - y for e in np.eye(len(index))]) / h
+
+    def moved(J):
+        return np.flatnonzero(np.any(J != 0.0, axis=1))
+
+    z = np.zeros(len(index))
+    J = jacobian(z)
+    grid = itertools.product(np.linspace(-1.0, 1.0, 9), repeat=len(index))
+    for point in grid:
+        if len(moved(J)) == len(index):
+            break
+        Jp = jacobian(np.array(point))
+        if len(moved(Jp)) > len(moved(J)):
+            z, J = np.array(point), Jp
+    rows = moved(J)                                     # the controls the trims move
     target = np.asarray(controls, float)[rows]
-    for _ in range(2):
+    for _ in range(6):
         z = z + np.linalg.lstsq(J[rows], target - law_out(z)[rows], rcond=None)[0]
+        J = jacobian(z)
     miss = np.max(np.abs(law_out(z)[rows] - target), initial=0.0)
     if not miss <= 1e-9 * max(1.0, float(np.max(np.abs(target)))):
         raise InputError(f"the control law's trim inputs ({', '.join(trims)}) cannot "

@@ -43,13 +43,18 @@ def _geodetic(r_e):
     return lat, math.atan2(y, x), p / math.cos(lat) - n
 
 
-def _density(h):
-    """US 1976 below 11 km from its defining constants (geopotential altitude)."""
-    r_star, m0, g0, lapse = 8.31432, 0.0289644, 9.80665, -0.0065
+R_US1976 = 8.31432 / 0.0289644                # J/(kg K): the standard's R*/M0
+# flightdyn's own constants (docs/equations.md): WGS-84's mu and R = 287.05287 J/(kg K)
+FLIGHTDYN_CONSTANTS = {"gm": 3.986004418e14, "gas_constant": 287.05287}
+
+
+def _density(h, gas_constant):
+    """US 1976 below 11 km (geopotential altitude), with the gas constant given."""
+    g0, lapse = 9.80665, -0.0065
     hp = 6356766.0 * h / (6356766.0 + h)
     t = 288.15 + lapse * hp
-    p = 101325.0 * (t / 288.15) ** (-g0 * m0 / (r_star * lapse))
-    return p * m0 / (r_star * t)
+    p = 101325.0 * (t / 288.15) ** (-g0 / (gas_constant * lapse))
+    return p / (gas_constant * t)
 
 
 def _ned_axes(lat, lon):
@@ -63,10 +68,10 @@ def _rot3(theta):
     return np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
-def reference(wind_ned, times):
+def reference(wind_ned, times, gm=GM, gas_constant=R_US1976):
     """The sphere dropped from rest relative to the Earth at (0, 0, 30,000 ft) in the
     wind ``wind_ned(h) -> (W_N, W_E, W_D)`` (m/s): lat, lon, h, v_ned, airspeed at
-    ``times``."""
+    ``times``; by default with the case definition's GM and US 1976's R*/M0."""
     om = np.array([0.0, 0.0, OMEGA])
 
     def frames(t, r):
@@ -79,11 +84,11 @@ def reference(wind_ned, times):
         c_ei, lat, lon, h, c_ne = frames(t, r)
         rn = np.linalg.norm(r)
         k, zr2 = 1.5 * J2 * (A / rn) ** 2, (r[2] / rn) ** 2
-        g = -GM / rn ** 3 * r * np.array([1 + k * (1 - 5 * zr2), 1 + k * (1 - 5 * zr2),
+        g = -gm / rn ** 3 * r * np.array([1 + k * (1 - 5 * zr2), 1 + k * (1 - 5 * zr2),
                                           1 + k * (3 - 5 * zr2)])
         v_air = np.cross(om, r) + c_ei.T @ (c_ne.T @ np.asarray(wind_ned(h)))
         rel = v - v_air
-        drag = -0.5 * _density(h) * np.linalg.norm(rel) * S_REF * CD / MASS * rel
+        drag = -0.5 * _density(h, gas_constant) * np.linalg.norm(rel) * S_REF * CD / MASS * rel
         return np.concatenate([v, g + drag])
 
     r0 = np.array([A + H0, 0.0, 0.0])
@@ -115,20 +120,23 @@ def _shear_east(h):
 @pytest.mark.parametrize("case, wind", [("07", _steady_east), ("08", _shear_east)])
 def test_case_matches_an_independent_high_accuracy_solution(flown, case, wind):
     """flightdyn's trajectory (RK4, dt = 0.01 s, the full 6-DOF round-Earth equations)
-    against the reference over the 30 s.  The RK4 error at this step is far below the
-    tolerances (the fastest time scale, the drag's V/(2 g) ~ 13 s, is 1300 steps).  What
-    remains is the atmosphere's gas constant: the reference takes US 1976's defining
-    R*/M0 = 287.05307 J/(kg K), flightdyn 287.05287, a density 1.5e-7 lower at 30,000 ft
-    and so an airspeed 7.5e-8 higher near the terminal 263 m/s, 2.5e-5 m/s as measured:
-    the tolerances are 1e-4 m/s in velocity and airspeed, 1 mm in altitude and 1e-11 rad
-    (0.06 mm) in latitude and longitude."""
+    against the reference over the 30 s, latitude, longitude, altitude, NED velocity and
+    airspeed.  With flightdyn's constants in the reference the two agree to the RK4
+    truncation error (measured 4e-8 m in altitude, 1e-9 m/s in velocity, 1e-15 rad;
+    the fastest time scale, the drag's V/(2 g) ~ 13 s, spans 1300 steps): tolerances
+    1e-6 m, 2e-8 m/s, 1e-13 rad.  With the case definition's constants two differences
+    remain, each a stated constant: its GM (1.407644311e16 ft^3/s^2) is 9.6e-8 above
+    WGS-84's mu that flightdyn uses, and US 1976's R*/M0 = 287.05307 J/(kg K) gives a
+    density 1.5e-7 above flightdyn's R = 287.05287; measured 2.5e-5 m/s and 0.4 mm:
+    tolerances 1e-4 m/s, 1 mm, 1e-11 rad."""
     res = flown[case]
-    ref = reference(wind, res.time)
     got = np.column_stack([res[n] for n in ("lat", "lon", "h", "v_n", "v_e", "v_d", "Vt")])
-    err = np.abs(got - ref).max(axis=0)
-    assert err[0] < 1e-11 and err[1] < 1e-11, err[:2]
-    assert err[2] < 1e-3, err[2]
-    assert np.all(err[3:] < 1e-4), err[3:]
+    for constants, tol in (({}, (1e-11, 1e-3, 1e-4)),
+                           (FLIGHTDYN_CONSTANTS, (1e-13, 1e-6, 2e-8))):
+        err = np.abs(got - reference(wind, res.time, **constants)).max(axis=0)
+        assert err[0] < tol[0] and err[1] < tol[0], (constants, err[:2])
+        assert err[2] < tol[1], (constants, err[2])
+        assert np.all(err[3:] < tol[2]), (constants, err[3:])
     # the wind channels are the definition's wind at the altitude flown
     w = np.array([wind(h) for h in res["h"]])
     for i, name in enumerate(("wind_n", "wind_e", "wind_d")):

@@ -9,7 +9,9 @@ r_i, v_i: ECI position and inertial velocity (m, m/s); q: scalar-first unit quat
 C_bi (ECI to body); omega_b = [p q r]: body angular rate relative to inertial space, body
 axes (rad/s); theta_e: the Earth's rotation angle since t = 0 (ECI and ECEF aligned then).
 
-One evaluation composes the flat-Earth kernel's own stages (:mod:`.eom`): air data ->
+One evaluation composes the flat-Earth kernel's own stages (:mod:`.eom`): the air
+(:func:`the_air`: the wind in the local NED frame by the flat Earth's disturbance stages,
+twelve zeros in still air) -> air data relative to it ->
 :func:`~.eom.body_aero` (the aerodynamic model, rotated to body axes) ->
 :func:`~.eom.specific_forces` -> :func:`~.eom.flow_angle_rates` -> :func:`~.eom.aero_moments`
 -> :func:`~.eom.rotational_accelerations`; only the kinematics, gravitation and the frames

@@ -116,3 +116,16 @@ def test_campaign_air_from_the_command_line_or_the_file_not_both(tmp_path):
     windy = plain + '[dispersions.wind]\nspeed = { dist = "normal", sigma = 1.0 }\n'
     with pytest.raises(InputError, match="unknown parameter 'wind.speed'"):
         parse_campaign(tomllib.loads(windy), ac, file="d.toml", text=windy)
+
+
+def test_an_embedded_disturbance_error_names_its_line_in_the_dispersion_file(tmp_path):
+    """A bad key in an embedded [disturbances] table is reported at its line of the
+    dispersion file, also when [run] lists inputs before it."""
+    from flightdyn.campaign.spec import load_campaign
+    from flightdyn.errors import InputError
+    path = tmp_path / "d.toml"
+    path.write_text('[run]\nspeed = "176ft/s"\ninputs = ["doublet:de:amp=2deg,start=1,width=1"]'
+                    '\n\n[disturbances.turbulence]\nmodel = "dryden"\nintensity = "hurricane"\n')
+    with pytest.raises(InputError) as err:
+        load_campaign(path, fd.load_aircraft(NAVION))
+    assert str(err.value).startswith(f"{path}:7: key 'disturbances.turbulence.intensity'")

@@ -275,9 +275,9 @@ def parse_campaign(data: dict, aircraft, *, file: str = "<dispersions>",
         raise run.error("inputs", "'inputs' must be a list of signal strings, e.g. "
                                   "[\"doublet:de:amp=2deg,start=1,width=1\"]")
     signals = []
-    for text in inputs:
+    for signal in inputs:
         try:
-            signals.append(parse_signal(text, commands))
+            signals.append(parse_signal(signal, commands))
         except InputError as exc:
             raise run.error("inputs", exc.reason) from None
     fields = {i + 1: input_fields(s) for i, s in enumerate(signals)}

@@ -26,7 +26,7 @@ import numpy as np
 
 from ..dynamics import fcs_kernel as K
 from ..dynamics.state import CONTROL_NAMES, N_STATE, OUTPUT_NAMES
-from ..errors import InputError
+from ..errors import InputError, closest
 from ..linear.model import LinearModel
 from .program import Program, build, command_values, initialize
 
@@ -400,15 +400,35 @@ def _category(program, i):
     return program.state_category[i] if i < len(program.state_category) else "delay"
 
 
-def _discrete(program, parts, airframe, A, B, Bh, Sx, Sw, Sh, surf_rows, air_out_x, m):
-    """Sampled-data closed loop at T = m dt: state [x, z] just before a sample instant."""
+@dataclass
+class _Sampled:
+    """One sample period T of the sampled-data loop, state (x, z) just before an instant:
+    x+ = Phi x + Gw w + Gh h over the period; at the instant each held element takes its
+    input u = Ux x + Uw w + Uh h (kernel order: later elements see earlier new outputs)
+    and gives h = Gz z + Gu u, z+ = Az z + Bz u."""
+
+    T: float
+    Phi: np.ndarray
+    Gw: np.ndarray
+    Gh: np.ndarray
+    Ux: np.ndarray
+    Uw: np.ndarray
+    Uh: np.ndarray
+    Gz: np.ndarray
+    Gu: np.ndarray
+    Az: np.ndarray
+    Bz: np.ndarray
+    z_names: list
+    held_names: list
+
+
+def _sampled(program, parts, A, B, Bh, Sx, Sw, Sh, m) -> _Sampled:
     from scipy.linalg import expm
     T = m * program.dt
     nx, nw, nh = A.shape[0], B.shape[1], Bh.shape[1]
     big = np.zeros((nx + nw + nh, nx + nw + nh))
     big[:nx, :nx], big[:nx, nx:nx + nw], big[:nx, nx + nw:] = A, B, Bh
     E = expm(big * T)
-    Phi, Gw, Gh = E[:nx, :nx], E[:nx, nx:nx + nw], E[:nx, nx + nw:]
     F = program.F
     z_names, blocks = [], []
     for op, a, h in parts.held:
@@ -425,7 +445,7 @@ def _discrete(program, parts, airframe, A, B, Bh, Sx, Sw, Sh, surf_rows, air_out
             Ad, Bd, Cd, Dd = np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)), 1.0
         blocks.append((Ad, Bd, Cd, Dd, a))
     nz = len(z_names)
-    Ux, Uw, Uh = Sx[[b[4] for b in blocks]], Sw[[b[4] for b in blocks]], Sh[[b[4] for b in blocks]]
+    rows = [b[4] for b in blocks]
     Gz, Gu = np.zeros((nh, nz)), np.zeros((nh, nh))
     Az, Bz = np.zeros((nz, nz)), np.zeros((nz, nh))
     k = 0
@@ -436,24 +456,61 @@ def _discrete(program, parts, airframe, A, B, Bh, Sx, Sw, Sh, surf_rows, air_out
         Az[k:k + n, k:k + n] = Ad
         Bz[k:k + n, j] = Bd[:, 0]
         k += n
-    M = np.linalg.inv(np.eye(nh) - Gu @ Uh)
-    Hx, Hz, Hw = M @ Gu @ Ux, M @ Gz, M @ Gu @ Uw
-    Ux_c, Uz_c, Uw_c = Ux + Uh @ Hx, Uh @ Hz, Uw + Uh @ Hw
-    Ad_cl = np.block([[Phi + Gh @ Hx, Gh @ Hz], [Bz @ Ux_c, Az + Bz @ Uz_c]])
-    Bd_cl = np.vstack([Gw + Gh @ Hw, Bz @ Uw_c])
+    return _Sampled(T, E[:nx, :nx], E[:nx, nx:nx + nw], E[:nx, nx + nw:], Sx[rows], Sw[rows],
+                    Sh[rows], Gz, Gu, Az, Bz, z_names, [op.out for op, _, _ in parts.held])
+
+
+def _held(sd: _Sampled, cut: int | None = None):
+    """The held outputs at an instant, h = Hx x + Hz z + Hw w (+ hv v): with ``cut`` = j,
+    the consumers of element j's output see an injection v instead; then also the value
+    y = yx x + yz z + yw w + yv v that element j computes (the loop's return)."""
+    nh = sd.Gu.shape[0]
+    E = np.eye(nh) - sd.Gu @ sd.Uh
+    R = np.hstack([sd.Gu @ sd.Ux, sd.Gz, sd.Gu @ sd.Uw, np.zeros((nh, 1))])
+    if cut is not None:
+        E[cut] = 0.0
+        E[cut, cut] = 1.0
+        R[cut] = 0.0
+        R[cut, -1] = 1.0
+    H = np.linalg.solve(E, R) if nh else R
+    nx, nz = sd.Ux.shape[1], sd.Gz.shape[1]
+    Hx, Hz, Hw, hv = H[:, :nx], H[:, nx:nx + nz], H[:, nx + nz:-1], H[:, -1]
+    if cut is None:
+        return Hx, Hz, Hw, hv, None
+    g, uh = sd.Gu[cut], sd.Uh
+    y = (g @ (sd.Ux + uh @ Hx), sd.Gz[cut] + g @ uh @ Hz, g @ (sd.Uw + uh @ Hw), g @ uh @ hv)
+    return Hx, Hz, Hw, hv, y
+
+
+def _sampled_update(sd: _Sampled, Hx, Hz, Hw, hv):
+    """(Ad, Bd, bv): [x, z]+ = Ad [x, z] + Bd w + bv v over one sample period."""
+    Ad = np.block([[sd.Phi + sd.Gh @ Hx, sd.Gh @ Hz],
+                   [sd.Bz @ (sd.Ux + sd.Uh @ Hx), sd.Az + sd.Bz @ sd.Uh @ Hz]])
+    Bd = np.vstack([sd.Gw + sd.Gh @ Hw, sd.Bz @ (sd.Uw + sd.Uh @ Hw)])
+    bv = np.concatenate([sd.Gh @ hv, sd.Bz @ sd.Uh @ hv])
+    return Ad, Bd, bv
+
+
+def _discrete(program, parts, airframe, A, B, Bh, Sx, Sw, Sh, surf_rows, air_out_x, m):
+    """Sampled-data closed loop at T = m dt: state [x, z] just before a sample instant."""
+    sd = _sampled(program, parts, A, B, Bh, Sx, Sw, Sh, m)
+    Hx, Hz, Hw, hv, _ = _held(sd)
+    Ad_cl, Bd_cl, _ = _sampled_update(sd, Hx, Hz, Hw, hv)
     n_sig = program.n_signals
     sx, sz, sw = Sx + Sh @ Hx, Sh @ Hz, Sw + Sh @ Hw
     C_air = np.hstack([air_out_x + airframe.D @ sx[surf_rows], airframe.D @ sz[surf_rows]])
     C = np.vstack([C_air, np.hstack([sx[:n_sig], sz[:n_sig]])])
     D = np.vstack([airframe.D @ sw[surf_rows], sw[:n_sig]])
-    return Ad_cl, Bd_cl, C, D, parts.states + z_names, T
+    return Ad_cl, Bd_cl, C, D, parts.states + sd.z_names, sd.T
 
 
 # ---------------------------------------------------------------------------------------
 # Margins
 @dataclass(frozen=True)
 class LoopMargins:
-    """Margins of one broken loop (SI frequencies in rad/s, delay in s)."""
+    """Margins of one broken loop (SI frequencies in rad/s, delay in s).  ``broken_at`` is
+    the signal the loop was cut at (for a sampled-data loop, the held output of a sampled
+    element); ``sample_period`` is 0 for a continuous-time loop, else the discrete loop's T."""
 
     break_: str
     kind: str
@@ -466,11 +523,16 @@ class LoopMargins:
     disk_gain_margin_db: float
     disk_phase_margin_deg: float
     loop: object = None
+    broken_at: str = ""
+    sample_period: float = 0.0
 
     def as_dict(self) -> dict:
         def clean(v):
             return None if v is None or not math.isfinite(v) else float(v)
         return {"break": self.break_, "kind": self.kind,
+                "broken_at": self.broken_at or self.break_,
+                "domain": "discrete" if self.sample_period else "continuous",
+                "sample_period": self.sample_period or None,
                 "gain_margin_db": clean(self.gain_margin_db),
                 "gain_margin_frequency": clean(self.gain_margin_frequency),
                 "phase_margin_deg": clean(self.phase_margin_deg),
@@ -483,19 +545,25 @@ class LoopMargins:
 def loop_transfer(cl: ClosedLoop, signal: str):
     """python-control StateSpace of the loop transfer L = -T at ``signal`` (a surface name
     or any FCS signal): the loop cut there, all other loops closed, T the return from an
-    injection at the cut to the signal."""
+    injection at the cut to the signal.  For a sampled-data closed loop (``cl.dt``) L is
+    discrete-time at T = ``cl.dt``, cut at a held signal (:func:`break_point`)."""
+    return _loop(cl, signal)[0]
+
+
+def _loop(cl: ClosedLoop, signal: str):
+    """(L, the signal cut)."""
     import control
-    if cl.dt:
-        raise InputError("margins of an FCS with discrete parts are not available: the loop "
-                         "broken at a continuous surface is not a discrete-time system")
     program = cl.program
-    parts = _parts(program, cl.airframe, cl.signals0, pade_order=cl.pade_order, discrete=False)
+    parts = _parts(program, cl.airframe, cl.signals0, pade_order=cl.pade_order,
+                   discrete=bool(cl.dt))
+    if cl.dt:
+        return _sampled_loop(cl, parts, signal)
     if signal in CONTROL_NAMES:
         k = parts.surf0 + CONTROL_NAMES.index(signal)
     elif signal in program.signals:
         k = program.signal(signal)
     else:
-        raise InputError(f"no loop to break at '{signal}'")
+        raise InputError(f"no loop to break at '{signal}'{closest(signal, program.signals)}")
     col_x, col_s = parts.Axs[:, k].copy(), parts.Sss[:, k].copy()
     parts.Axs[:, k] = 0.0
     parts.Sss[:, k] = 0.0
@@ -504,7 +572,71 @@ def loop_transfer(cl: ClosedLoop, signal: str):
     A, B, _, Sx, Sw, _ = _solve(parts)
     b, c = B[:, -1], Sx[k]
     keep = _structural(A, b, c)
-    return -control.ss(A[np.ix_(keep, keep)], b[keep, None], c[None, keep], Sw[k:k + 1, -1:])
+    L = -control.ss(A[np.ix_(keep, keep)], b[keep, None], c[None, keep], Sw[k:k + 1, -1:])
+    return L, signal
+
+
+def _sampled_loop(cl, parts, signal):
+    """The discrete-time loop transfer of a sampled-data closed loop, cut at the held
+    output of a sampled element (the only places where the loop is a discrete-time system:
+    the injection is held over the period like the output it replaces)."""
+    import control
+    A, B, Bh, Sx, Sw, Sh = _solve(parts)
+    sd = _sampled(cl.program, parts, A, B, Bh, Sx, Sw, Sh,
+                  next(iter(cl.program.sampled_periods())))
+    j = _held_index(cl, parts, sd, Sx, Sh, signal)
+    Hx, Hz, Hw, hv, (yx, yz, _, yv) = _held(sd, cut=j)
+    Ad, _, bv = _sampled_update(sd, Hx, Hz, Hw, hv)
+    c = np.concatenate([yx, yz])
+    keep = _structural(Ad, bv, c)
+    L = -control.ss(Ad[np.ix_(keep, keep)], bv[keep, None], c[None, keep], [[yv]], sd.T)
+    return L, sd.held_names[j]
+
+
+def _held_index(cl, parts, sd, Sx, Sh, signal) -> int:
+    """Which held signal a requested break of a sampled-data loop cuts: the signal itself
+    when it is held; for a surface, the one held signal that (through static elements only)
+    drives its actuator and no other; for a sensor, its sample-and-hold."""
+    program = cl.program
+    held = sd.held_names
+    where = f"a sampled-data closed loop (sampled at {1.0 / sd.T:.6g} Hz)"
+    if signal in held:
+        return held.index(signal)
+    if signal in CONTROL_NAMES:
+        acts = {CONTROL_NAMES[op.surface]: program.signal(op.out) + 1
+                for op in program.ops if op.code == K.OP_ACT}
+        if signal not in acts:
+            raise InputError(f"no actuator drives surface '{signal}'")
+        cmd = acts[signal]
+        scale = max(1.0, float(np.abs(Sx).max(initial=0.0)))
+        drivers = [i for i in range(len(held)) if Sh[cmd, i] != 0.0]
+        if np.any(np.abs(Sx[cmd]) > 1e-12 * scale) or len(drivers) != 1:
+            why = ("its command depends on continuous-time signals, not only on one held "
+                   "(sampled) signal" if len(drivers) <= 1 else
+                   f"its command depends on several held signals ({', '.join(held[i] for i in drivers)})")
+            raise InputError(f"the loop at actuator '{signal}' is not a discrete-time loop in "
+                             f"{where}: {why}; break it at a held signal instead "
+                             f"(held signals: {', '.join(held)})")
+        j = drivers[0]
+        others = [s for s, c in acts.items() if s != signal and Sh[c, j] != 0.0]
+        if others:
+            raise InputError(f"the held signal '{held[j]}' that drives actuator '{signal}' "
+                             f"also drives {', '.join(others)}: a cut there breaks those loops "
+                             "too; break at a held signal of one loop only")
+        return j
+    sensors = {s.name for s in program.fcs.sensors}
+    if signal in sensors:
+        for op in program.ops:
+            if op.code == K.OP_SAMPLE and op.label == signal:
+                return held.index(op.out)
+        raise InputError(f"sensor '{signal}' is continuous-time (no sample_rate) in {where}: "
+                         "the loop cut there is not a discrete-time system; break at a held "
+                         f"signal instead (held signals: {', '.join(held)})")
+    if signal in program.signals:
+        raise InputError(f"signal '{signal}' is continuous-time in {where}: the loop cut "
+                         "there is not a discrete-time system; break at a held signal instead "
+                         f"(held signals: {', '.join(held)})")
+    raise InputError(f"no loop to break at '{signal}'{closest(signal, program.signals)}")
 
 
 def _structural(A, b, c):
@@ -530,17 +662,27 @@ def _structural(A, b, c):
     return sorted(reach & seen)
 
 
-def loop_margins(L, name: str, kind: str, omega=None) -> LoopMargins:
-    """Gain, phase, delay and balanced disk margins of loop transfer ``L``.
+def loop_margins(L, name: str, kind: str, omega=None, broken_at: str = "") -> LoopMargins:
+    """Gain, phase, delay and balanced disk margins of loop transfer ``L`` (continuous, or
+    discrete-time with sampling time ``L.dt``: frequencies are then in rad/s up to the
+    Nyquist frequency pi/T, on z = exp(j omega T)).
 
-    The gain margin and its frequency are python-control's ``stability_margins``; the phase
-    margin is the smallest angular distance of L(j omega_gc) from -1 over every gain
-    crossing (python-control's per-crossing values folded into [0, 180] deg), and the delay
-    margin the smallest added phase lag that reaches -1, divided by its crossing frequency."""
+    The gain margin and its frequency are python-control's ``stability_margins`` (for a
+    discrete loop also the crossing at the Nyquist frequency, where L is real: there
+    python-control finds none); the phase margin is the smallest angular distance of
+    L(j omega_gc) from -1 over every gain crossing (python-control's per-crossing values
+    folded into [0, 180] deg), and the delay margin the smallest added phase lag that
+    reaches -1, divided by its crossing frequency (seconds of continuous delay)."""
     import control
+    T = _sampling_time(L)
     with np.errstate(invalid="ignore", divide="ignore"):
         gms, pms, _, wpcs, wgcs, _ = control.stability_margins(L, returnall=True)
         gms, wpcs = np.atleast_1d(gms), np.atleast_1d(wpcs)
+        if T:
+            nyquist = math.pi / T
+            at = _response(L)(np.array([nyquist]))[0].real
+            if at < 0.0 and not np.any(np.abs(wpcs - nyquist) < 1e-9 * nyquist):
+                gms, wpcs = np.append(gms, -1.0 / at), np.append(wpcs, nyquist)
         gm_db, w_gm = math.inf, math.nan
         if gms.size and not np.isinf(gms).all():      # python-control's choice: |log GM| least
             k = int(np.argmin(np.abs(np.log(gms))))
@@ -559,7 +701,13 @@ def loop_margins(L, name: str, kind: str, omega=None) -> LoopMargins:
     dgm = (1.0 + alpha / 2.0) / (1.0 - alpha / 2.0) if alpha < 2.0 else math.inf
     dpm = math.degrees(2.0 * math.atan(alpha / 2.0))
     return LoopMargins(name, kind, gm_db, w_gm, pm, w_pm, delay, alpha,
-                       20.0 * math.log10(dgm) if math.isfinite(dgm) else math.inf, dpm, L)
+                       20.0 * math.log10(dgm) if math.isfinite(dgm) else math.inf, dpm, L,
+                       broken_at or name, T)
+
+
+def _sampling_time(L) -> float:
+    dt = getattr(L, "dt", 0)
+    return 0.0 if not dt or dt is True else float(dt)
 
 
 def disk_margin(L, omega=None) -> float:
@@ -585,76 +733,285 @@ def disk_margin(L, omega=None) -> float:
 
 
 def _response(L):
-    """Frequency response of a SISO state-space loop, all frequencies in one batched solve."""
+    """Frequency response of a SISO state-space loop, all frequencies in one batched solve
+    (s = j omega, or z = exp(j omega T) for a discrete loop)."""
     A, B, C, D = (np.asarray(m, float) for m in (L.A, L.B, L.C, L.D))
     n = A.shape[0]
+    T = _sampling_time(L)
     if not n:
         return lambda w: np.full(len(w), D[0, 0], dtype=complex)
 
     def response(w):
-        M = 1j * w[:, None, None] * np.eye(n)[None] - A[None]
+        s = np.exp(1j * w * T) if T else 1j * w
+        M = s[:, None, None] * np.eye(n)[None] - A[None]
         x = np.linalg.solve(M, np.broadcast_to(B, (len(w), n, 1)))
         return D[0, 0] + (C[None] @ x)[:, 0, 0]
     return response
 
 
 def _frequency_grid(L, n=400):
-    """Log-spaced frequencies two decades either side of the loop's poles and zeros."""
+    """Log-spaced frequencies two decades either side of the loop's poles and zeros (for a
+    discrete loop, of their s = ln(z)/T, and up to the Nyquist frequency pi/T)."""
+    T = _sampling_time(L)
     with np.errstate(invalid="ignore", divide="ignore"):
-        corners = np.abs(np.concatenate([L.poles(), L.zeros()])) if L.nstates else np.ones(1)
+        roots = np.concatenate([L.poles(), L.zeros()]) if L.nstates else np.ones(1)
+        corners = np.abs(np.log(roots.astype(complex)) / T) if T and L.nstates else np.abs(roots)
     corners = corners[np.isfinite(corners) & (corners > 1e-9)]
     lo = max(1e-4, 0.01 * corners.min()) if corners.size else 1e-3
     hi = 100.0 * corners.max() if corners.size else 1e3
+    if T:
+        hi = math.pi / T
+        lo = min(lo, 1e-3 * hi)
     return np.logspace(math.log10(lo), math.log10(hi), n)
 
 
-def margins(cl: ClosedLoop, *, sensors: bool = False) -> list[LoopMargins]:
-    """Margins at every actuator (kind "input"), and at every sensor output with
-    ``sensors`` (kind "output")."""
-    out = []
-    for op in cl.program.ops:
-        if op.code == K.OP_ACT:
-            s = CONTROL_NAMES[op.surface]
-            out.append(loop_margins(loop_transfer(cl, s), s, "input"))
+def margins(cl: ClosedLoop, *, sensors: bool = False, at=()) -> list[LoopMargins]:
+    """Margins at every actuator (kind "input"), at every sensor output with ``sensors``
+    (kind "output"), and at each FCS signal named in ``at`` (kind "signal").  For a
+    sampled-data closed loop each cut is at a held signal (:func:`loop_transfer`)."""
+    breaks = [(CONTROL_NAMES[op.surface], "input") for op in cl.program.ops
+              if op.code == K.OP_ACT]
     if sensors:
-        for s in cl.program.fcs.sensors:
-            out.append(loop_margins(loop_transfer(cl, s.name), s.name, "output"))
+        breaks += [(s.name, "output") for s in cl.program.fcs.sensors]
+    breaks += [(name, "signal") for name in at]
+    out = []
+    for name, kind in breaks:
+        L, cut = _loop(cl, name)
+        out.append(loop_margins(L, name, kind, broken_at=cut))
     return out
 
 
 # ---------------------------------------------------------------------------------------
 # Closed-loop modes
 def closed_loop_modes(cl: ClosedLoop):
-    """The closed-loop modes.  Each eigenvalue's participation factors |w_i v_i| (left and
-    right eigenvectors; independent of the states' units) say where it lives: modes mostly
-    in the airframe's motion states are named as the airframe's (short period, Dutch roll,
-    ...), the others after their most participating FCS state (``fcs:act_dr.position``)."""
-    from ..linear.modes import _mode, _name_lateral, _name_longitudinal, _normalized
-    if cl.dt:
-        raise InputError("the closed loop of an FCS with discrete parts is discrete-time; "
-                         "its modes are not named")
-    model = cl.model
-    states = model.states
+    """The closed-loop modes, named by where they come from.
+
+    The loop gain at the surfaces is taken from 0 (airframe and FCS decoupled: the
+    airframe's own modes, named as :func:`flightdyn.linear.modes` names them, and the FCS's
+    roots, named after their most participating FCS state, ``fcs:act_dr.position``) to 1
+    (the closed loop), and each root is followed along the way (continuity: matched to the
+    nearest root of the previous step, the step refined until every match is unambiguous),
+    so a closed-loop root carries the name of the open-loop root it grew from, never the
+    name of its rank.  Where continuity cannot tell (roots that coincide at gain 0, such as
+    the position, heading and FCS integrators at 0, or a complex pair grown from two
+    different real roots), participation factors |w_i v_i| decide: the name whose states
+    take the larger part.  Roots from the airframe's integrators are ``altitude``,
+    ``heading``, ``position_x``, ``position_y``.  A sampled-data closed loop (``cl.dt``)
+    gives its roots z as s = ln(z)/T (roots at z = 0 have no s and are left out), named the
+    same way.  Zero roots (s = 0) are left out, as :func:`flightdyn.linear.modes` does."""
+    from ..linear.modes import _normalized
+    parts = _parts(cl.program, cl.airframe, cl.signals0, pade_order=cl.pade_order,
+                   discrete=bool(cl.dt))
+    states = _parts_states(cl, parts)
     n_air = len(cl.airframe.states)
-    vt0 = cl.airframe.derivatives.reference.vt
-    lam, vec = np.linalg.eig(model.A)
+    system = _gain_family(cl, parts)
+    lam0, origins, order = _open_loop_roots(cl, system(0.0), states, n_air)
+    lam, vec = _follow(system, lam0)
     left = np.linalg.inv(vec).T
-    part = np.abs(left * vec)                      # participation of state i in mode k
-    lon_i = [i for i in range(n_air) if states[i] in ("u", "w", "q", "theta", "x", "z")]
-    lat_i = [i for i in range(n_air) if states[i] in ("v", "p", "r", "phi", "y", "psi")]
-    fcs_i = list(range(n_air, len(states)))
-    air_entries, fcs_modes = [], []
+    part = np.abs(left * vec)
+    part = part / part.sum(axis=0, keepdims=True)
+    names = _resolve(lam0, origins, part, states)
+    T = cl.dt
+    with np.errstate(divide="ignore"):
+        s_roots = np.log(lam.astype(complex)) / T if T else lam.astype(complex)
+    vt0 = cl.airframe.derivatives.reference.vt
+    found = []
     for k in range(len(lam)):
-        if lam[k].imag < 0.0 or abs(lam[k]) < 1e-12:
+        s_k = s_roots[k]
+        if s_k.imag < 0.0 or not np.isfinite(s_k) or abs(s_k) < 1e-12 or (
+                T and abs(lam[k] - 1.0) < 1e-12):
             continue
-        p = part[:, k] / part[:, k].sum()
-        lon, lat, other = p[lon_i].sum(), p[lat_i].sum(), p[fcs_i].sum()
-        vector = _normalized(vec[:, k], states, vt0)
-        if other > max(lon, lat) and other > 0.5:
-            j = fcs_i[int(np.argmax(p[fcs_i]))]
-            fcs_modes.append(_mode(f"fcs:{states[j]}", lam[k], vector))
+        name = names[k]
+        if s_k.imag > 0.0:
+            partner = int(np.argmin(np.abs(lam - np.conj(lam[k]))))
+            if partner != k and names[partner] != name:
+                name = _pair_name(name, names[partner], origins, part[:, k], lam0)
+        found.append([name, s_k, _normalized(vec[:, k], states, vt0), part[:, k]])
+    _check_character(found, origins, states, n_air)
+    return _numbered([f[:3] for f in found], order)
+
+
+def _check_character(found, origins, states, n_air):
+    """Participation has the last word on what continuity named: a root named after an
+    airframe mode whose FCS states take a larger part than the mode's own motion (a Dutch
+    roll branch that became an actuator loop oscillation) exchanges names with the root
+    named after an FCS state that is most that motion, of the same kind (oscillatory or
+    real), when that one is mostly it (share > 1/2); the root the airframe name left is
+    named after its most participating FCS state."""
+    keys = {o[0]: o[1] for o in origins if not o[0].startswith("fcs:")}
+    fcs_i = list(range(n_air, len(states)))
+    for entry in found:
+        name, lam, _, p = entry
+        if name not in keys or p[fcs_i].sum() <= p[keys[name]].sum():
+            continue
+        own = keys[name]
+        rivals = [f for f in found if f[0].startswith("fcs:") and (f[1].imag > 0) == (lam.imag > 0)
+                  and f[3][own].sum() > 0.5]
+        if not rivals:
+            continue
+        best = max(rivals, key=lambda f: f[3][own].sum())
+        best[0] = name
+        entry[0] = f"fcs:{states[fcs_i[int(np.argmax(p[fcs_i]))]]}"
+
+
+def _parts_states(cl, parts):
+    if not cl.dt:
+        return list(parts.states)
+    return list(parts.states) + [n for op, _, _ in parts.held if op.code == K.OP_DSS
+                                 for n in op.mem_names]
+
+
+def _gain_family(cl, parts):
+    """loop gain g -> the closed-loop state matrix (discrete: one sample period) with every
+    surface at g times its actuator's position, in the state order of ``parts``."""
+    from dataclasses import replace
+    rows = slice(parts.surf0, parts.surf0 + len(CONTROL_NAMES))
+    m = next(iter(cl.program.sampled_periods())) if cl.dt else 0
+
+    def system(g):
+        Sss = parts.Sss.copy()
+        Sss[rows] *= g
+        p = replace(parts, Sss=Sss)
+        A, B, Bh, Sx, Sw, Sh = _solve(p)
+        if not m:
+            return A
+        sd = _sampled(cl.program, p, A, B, Bh, Sx, Sw, Sh, m)
+        return _sampled_update(sd, *_held(sd)[:4])[0]
+    return system
+
+
+_INTEGRATOR_NAMES = {"z": "altitude", "psi": "heading", "x": "position_x", "y": "position_y"}
+_LON = ("u", "w", "q", "theta")
+_LAT = ("v", "p", "r", "phi")
+
+
+def _open_loop_roots(cl, M0, states, n_air):
+    """The roots at loop gain 0 (block triangular: airframe, then FCS) and their origins:
+    (name, indices of the states whose participation identifies it)."""
+    from ..linear.modes import modes
+    T = cl.dt
+    lam_a = np.linalg.eigvals(M0[:n_air, :n_air])
+    lam_f, vec_f = np.linalg.eig(M0[n_air:, n_air:])
+    named = modes(cl.airframe)
+    lon = [i for i in range(n_air) if states[i] in _LON]
+    lat = [i for i in range(n_air) if states[i] in _LAT]
+    integrators = [i for i in range(n_air) if states[i] in _INTEGRATOR_NAMES]
+    origins = []
+    for z in lam_a:
+        s_ = (np.log(complex(z)) / T if z != 0 else -np.inf) if T else complex(z)
+        dist = [min(abs(s_ - m.eigenvalue), abs(s_ - np.conj(m.eigenvalue))) for m in named]
+        k = int(np.argmin(dist)) if dist else -1
+        if k >= 0 and dist[k] <= 1e-6 * (1.0 + abs(s_)) and abs(s_) > 1e-9:
+            m = named[k]
+            family = lon if m.name.startswith(("short_period", "phugoid")) else lat
+            origins.append((m.name, family))
         else:
-            air_entries.append((lam[k], "longitudinal" if lon >= lat else "lateral", vector))
-    return (_name_longitudinal([e for e in air_entries if e[1] == "longitudinal"])
-            + _name_lateral([e for e in air_entries if e[1] == "lateral"])
-            + sorted(fcs_modes, key=lambda m: -abs(m.eigenvalue)))
+            origins.append(("integrator", integrators))
+    left = np.linalg.inv(vec_f).T if lam_f.size else np.zeros((0, 0))
+    part = np.abs(left * vec_f)
+    for k in range(lam_f.size):
+        j = n_air + int(np.argmax(part[:, k]))
+        origins.append((f"fcs:{states[j]}", [j]))
+    return np.concatenate([lam_a, lam_f]), origins, [m.name for m in named]
+
+
+def _follow(system, lam0):
+    """The roots (and right eigenvectors) of system(1) in the order of lam0, the roots of
+    system(0), each followed by continuity in the loop gain: a step is accepted when each
+    root's nearest successor is unambiguous (moved less than 0.3 of its distance to any
+    other root), else halved; where it stays ambiguous (two roots of decoupled motions
+    crossing on the real axis) the eigenvectors' continuity decides."""
+    from scipy.optimize import linear_sum_assignment
+    g, step, lam = 0.0, 1.0 / 64.0, lam0.astype(complex)
+    vec = None
+    for _ in range(5000):
+        if g >= 1.0:
+            break
+        g_new = min(1.0, g + step)
+        new, new_vec = np.linalg.eig(system(g_new))
+        cost = np.abs(lam[:, None] - new[None, :])
+        scale = 1e-9 * (1.0 + np.abs(lam))
+        gaps = np.abs(lam[:, None] - lam[None, :])
+        gaps[gaps <= scale[:, None]] = np.inf        # coincident roots: participation decides
+        sep = gaps.min(axis=1)
+        rows, cols = linear_sum_assignment(cost)
+        ambiguous = np.any(cost[rows, cols] > np.maximum(0.3 * sep, scale))
+        if ambiguous and step > 1e-5:
+            step /= 2.0
+            continue
+        if ambiguous and vec is not None:
+            similar = np.abs(vec.conj().T @ new_vec) / np.outer(
+                np.linalg.norm(vec, axis=0), np.linalg.norm(new_vec, axis=0))
+            rows, cols = linear_sum_assignment(cost / (sep[:, None] + scale[:, None])
+                                               - 10.0 * similar)
+        lam, vec, g = new[cols], new_vec[:, cols], g_new
+        step = min(2.0 * step, 0.125)
+    if vec is None:
+        lam, vec = np.linalg.eig(system(1.0))
+    return lam, vec
+
+
+def _resolve(lam0, origins, part, states):
+    """Each root's name: its origin's; among roots that coincided at gain 0 with different
+    origins (the integrators at 0), participation assigns the names (Hungarian)."""
+    from scipy.optimize import linear_sum_assignment
+    n = len(lam0)
+    names = [o[0] for o in origins]
+    done = set()
+    for i in range(n):
+        if i in done:
+            continue
+        group = [j for j in range(n) if abs(lam0[j] - lam0[i]) <= 1e-8 * (1.0 + abs(lam0[i]))]
+        done.update(group)
+        candidates = []
+        for j in group:
+            name, keys = origins[j]
+            if name == "integrator":
+                candidates.extend((_INTEGRATOR_NAMES[states[k]], [k]) for k in keys
+                                  if (_INTEGRATOR_NAMES[states[k]], [k]) not in candidates)
+            else:
+                candidates.append((name, keys))
+        if len({c[0] for c in candidates}) < 2:
+            continue
+        score = np.array([[part[keys, j].sum() for _, keys in candidates] for j in group])
+        rows, cols = linear_sum_assignment(-score)
+        for r, c in zip(rows, cols):
+            names[group[r]] = candidates[c][0]
+    return names
+
+
+def _pair_name(a, b, origins, p, lam0):
+    """A complex pair grown from two roots named differently: both airframe roots (roll and
+    spiral) give the joined name, faster first; else the name whose states participate
+    more."""
+    keys = {o[0]: o[1] for o in origins}
+    airframe = [n for n in (a, b) if not n.startswith("fcs:")]
+    if len(airframe) == 2:
+        speed = {o[0]: abs(l) for o, l in zip(origins, lam0)}
+        first, second = sorted((a, b), key=lambda n: -speed.get(n, 0.0))
+        return f"{first}_{second}"
+    return max((a, b), key=lambda n: p[keys.get(n, [])].sum() if n in keys else 0.0)
+
+
+def _numbered(found, order):
+    """Modes in the order airframe (as the open-loop list ``order``), integrators, FCS
+    (fastest first); a name given to several modes (a Dutch roll split into two real roots)
+    gets _1, _2, ... fastest first."""
+    from ..linear.modes import _mode
+    rank = {name: k for k, name in enumerate(order)}
+
+    def key(e):
+        name = e[0]
+        group = 2 if name.startswith("fcs:") else (1 if name in _INTEGRATOR_NAMES.values() else 0)
+        return (group, rank.get(name, len(rank)) if group == 0 else 0, -abs(e[1]))
+    found = sorted(found, key=key)
+    count = {}
+    for name, _, _ in found:
+        count[name] = count.get(name, 0) + 1
+    seen, out = {}, []
+    for name, lam, vector in found:
+        if count[name] > 1:
+            seen[name] = seen.get(name, 0) + 1
+            name = f"{name}_{seen[name]}"
+        out.append(_mode(name, lam, vector))
+    return out

@@ -61,6 +61,9 @@ def add_margins_parser(sub, add_aircraft, add_trim_flags):
     p.add_argument("--fcs", metavar="FILE", required=True, help="flight control system file")
     p.add_argument("--fcs-dt", type=float, default=0.01, metavar="S")
     p.add_argument("--sensors", action="store_true", help="also break the loop at every sensor")
+    p.add_argument("--break", dest="breaks", action="append", default=[], metavar="SIGNAL",
+                   help="also break the loop at this FCS signal (repeatable; for an FCS with "
+                        "discrete parts, a held signal: a discrete block or a sampled sensor)")
     p.add_argument("--json", action="store_true", help="machine-readable output")
     p.add_argument("--plot", action="store_true", help="Bode and Nichols PNGs of each loop")
     p.add_argument("-o", "--output", default="out/margins", metavar="DIR",
@@ -120,19 +123,22 @@ def cmd_modes_fcs(args, load_aircraft, condition, announce, fmt):
 def cmd_margins(args, load_aircraft, condition, announce):
     from .fcs.linear import margins
     cl = closed_loop_from_args(args, load_aircraft, condition, announce)
-    loops = margins(cl, sensors=args.sensors)
+    loops = margins(cl, sensors=args.sensors, at=args.breaks)
     written = []
     if args.plot:
         from .io.fcs_plots import plot_loop
         for m in loops:
             written.extend(plot_loop(m, Path(args.output) / f"loop_{m.break_}"))
     if args.json:
-        print(json.dumps({"fcs": cl.program.fcs.name, "loops": [m.as_dict() for m in loops]},
-                         indent=2))
+        print(json.dumps({"fcs": cl.program.fcs.name, "sample_period": cl.dt or None,
+                          "loops": [m.as_dict() for m in loops]}, indent=2))
     else:
-        print(f"{cl.program.fcs.name}: loop margins (each loop broken, the others closed)")
+        print(f"{cl.program.fcs.name}: loop margins (each loop broken, the others closed"
+              + (f"; sampled-data loop at T = {cl.dt:.6g} s, cut at held signals)" if cl.dt
+                 else ")"))
         for m in loops:
-            print(f"  {m.break_:8s} {m.kind:6s}  GM {_f(m.gain_margin_db)} dB at "
+            cut = f" (cut at {m.broken_at})" if m.broken_at != m.break_ else ""
+            print(f"  {m.break_:8s} {m.kind:6s}{cut}  GM {_f(m.gain_margin_db)} dB at "
                   f"{_f(m.gain_margin_frequency)} rad/s   PM {_f(m.phase_margin_deg)} deg at "
                   f"{_f(m.phase_margin_frequency)} rad/s   delay {_f(m.delay_margin)} s   "
                   f"disk {_f(m.disk_margin)} ({_f(m.disk_gain_margin_db)} dB, "

@@ -145,12 +145,19 @@ def lower_block(block: Block, dt: float) -> list[OpSpec]:
     """The primitive operations of one block (the last one writes the block's signal)."""
     t, p, name, w = block.type, block.params, block.name, block.where
     first = block.inputs[0][0] if block.inputs else None
+    sign = block.inputs[0][1] if block.inputs and t not in ("sum", "product", "switch") else 1.0
+    if sign != 1.0 and t not in ("gain", "lti", "lead_lag", "washout", "lag", "notch"):
+        raise InputError(f"block '{name}' ({t}): a negated input (\"-{first}\") is for gain "
+                         "and linear blocks only; negate it in a gain or sum block",
+                         file=w.file, key=f"{w.key}.input" if w.key else None,
+                         line=w.at("input"))
     if t == "gain":
-        if "schedule" in p:
+        if "schedule" in p:         # the scheduled gain, times the input's sign and "gain"
             s = p["schedule"]
             k_sig = f"{name}_gain"
+            values = [sign * p.get("gain", 1.0) * v for v in s["values"]]
             return [OpSpec(K.OP_TABLE, k_sig, a=s["by"], count=len(s["breakpoints"]),
-                           params=list(s["breakpoints"]) + list(s["values"]), feed=(s["by"],),
+                           params=list(s["breakpoints"]) + values, feed=(s["by"],),
                            label=name, where=w),
                     OpSpec(K.OP_PRODUCT, name, a=first, b=k_sig, feed=(first, k_sig),
                            label=name, where=w)]
@@ -166,6 +173,7 @@ def lower_block(block: Block, dt: float) -> list[OpSpec]:
                        feed=(block.inputs[0][0], block.inputs[1][0]), label=name, where=w)]
     if t in ("lti", "lead_lag", "washout", "lag", "notch"):
         a, b, c, d = (np.atleast_2d(np.asarray(m, float)) for m in lti_matrices(block))
+        b, d = sign * b, sign * d                      # input = "-name"
         n = a.shape[0] if a.size else 0
         method = p.get("method", "zoh")
         if block.sample_rate > 0 or method == "z":

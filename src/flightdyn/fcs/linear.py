@@ -676,13 +676,11 @@ def loop_margins(L, name: str, kind: str, omega=None, broken_at: str = "") -> Lo
     import control
     T = _sampling_time(L)
     with np.errstate(invalid="ignore", divide="ignore"):
-        gms, pms, _, wpcs, wgcs, _ = control.stability_margins(L, returnall=True)
-        gms, wpcs = np.atleast_1d(gms), np.atleast_1d(wpcs)
         if T:
-            nyquist = math.pi / T
-            at = _response(L)(np.array([nyquist]))[0].real
-            if at < 0.0 and not np.any(np.abs(wpcs - nyquist) < 1e-9 * nyquist):
-                gms, wpcs = np.append(gms, -1.0 / at), np.append(wpcs, nyquist)
+            gms, pms, wpcs, wgcs = _sampled_crossings(L, T)
+        else:
+            gms, pms, _, wpcs, wgcs, _ = control.stability_margins(L, returnall=True)
+        gms, wpcs = np.atleast_1d(gms), np.atleast_1d(wpcs)
         gm_db, w_gm = math.inf, math.nan
         if gms.size and not np.isinf(gms).all():      # python-control's choice: |log GM| least
             k = int(np.argmin(np.abs(np.log(gms))))
@@ -703,6 +701,41 @@ def loop_margins(L, name: str, kind: str, omega=None, broken_at: str = "") -> Lo
     return LoopMargins(name, kind, gm_db, w_gm, pm, w_pm, delay, alpha,
                        20.0 * math.log10(dgm) if math.isfinite(dgm) else math.inf, dpm, L,
                        broken_at or name, T)
+
+
+def _sampled_crossings(L, T):
+    """(gain margins, phase margins (deg), phase- and gain-crossing frequencies) of a
+    discrete loop: the crossings of |L| = 1 and of the negative real axis found on a
+    log-spaced grid up to the Nyquist frequency and refined by Brent's method on the
+    state-space response (python-control's polynomial crossings of a discrete loop with
+    slow poles near z = 1 are not reliable), and the Nyquist point, where L is real."""
+    from scipy.optimize import brentq
+    response = _response(L)
+
+    def at(w):
+        return response(np.array([w]))[0]
+
+    w = _frequency_grid(L, 4000)
+    h = response(w)
+    gain, phase, w_gain, w_phase = [], [], [], []
+    mag = np.abs(h) - 1.0
+    for i in np.flatnonzero(np.sign(mag[:-1]) * np.sign(mag[1:]) < 0):
+        wc = brentq(lambda x: abs(at(x)) - 1.0, w[i], w[i + 1], xtol=1e-14, rtol=1e-13)
+        w_gain.append(wc)
+        phase.append(180.0 + math.degrees(np.angle(at(wc))))
+    im = h.imag
+    for i in np.flatnonzero(np.sign(im[:-1]) * np.sign(im[1:]) < 0):
+        if h[i].real >= 0.0 and h[i + 1].real >= 0.0:
+            continue
+        wc = brentq(lambda x: at(x).imag, w[i], w[i + 1], xtol=1e-14, rtol=1e-13)
+        if at(wc).real < 0.0:
+            w_phase.append(wc)
+            gain.append(-1.0 / at(wc).real)
+    end = h[-1].real
+    if end < 0.0:
+        w_phase.append(w[-1])
+        gain.append(-1.0 / end)
+    return np.array(gain), np.array(phase), np.array(w_phase), np.array(w_gain)
 
 
 def _sampling_time(L) -> float:
@@ -762,6 +795,9 @@ def _frequency_grid(L, n=400):
     if T:
         hi = math.pi / T
         lo = min(lo, 1e-3 * hi)
+        grid = np.logspace(math.log10(lo), math.log10(hi), n)
+        grid[-1] = hi                                  # the Nyquist point itself
+        return grid
     return np.logspace(math.log10(lo), math.log10(hi), n)
 
 

@@ -29,7 +29,7 @@ _BLOCK_FIELDS = {"gain": ("", "1"), "kp": ("", "1"), "ki": ("", "1/s"), "kd": ("
                  "pole": ("rate", "rad/s"), "wn": ("rate", "rad/s"), "zeta_zero": ("", "1"),
                  "zeta_pole": ("", "1"), "rate": ("rate", "rad/s"), "threshold": ("", "1")}
 POSITIVE = ("lag", "bandwidth", "wn", "rate_limit", "tau", "tracking_time", "rate", "zero",
-            "pole")
+            "pole", "quantization")
 NONNEGATIVE = ("delay", "noise", "zeta", "zeta_zero", "zeta_pole")
 
 MODE_METRICS = ("short_period_wn", "short_period_zeta", "dutch_roll_wn", "dutch_roll_zeta")
@@ -42,9 +42,14 @@ _LINEAR_UNITS = {"wn": ("rate", "rad/s"), "zeta": ("", "1"), "gain_margin_db": (
 
 def fcs_parameters(fcs) -> dict[str, Parameter]:
     """Every dispersible parameter of ``fcs``: ``fcs.<sensor>.lag`` (when it has a lag),
-    ``.delay``, ``.noise``, ``.bias``; ``fcs.act_<surface>.bandwidth`` or ``.wn`` and
-    ``.zeta``, ``.rate_limit`` (when limited); ``fcs.<block>.<parameter>`` for each numeric
-    parameter of a block (gain, tau, zero, pole, kp, ki, kd, ...)."""
+    ``.delay``, ``.noise``, ``.bias``, ``.quantization`` (when quantized);
+    ``fcs.act_<surface>.bandwidth`` or ``.wn`` and ``.zeta``, ``.rate_limit`` (when
+    limited), ``.limits[0]`` and ``.limits[1]`` (when the file gives its limits);
+    ``fcs.<block>.<parameter>`` for each number of a block (gain, tau, zero, pole, kp, ki,
+    kd, ..., defaults included) and each element of its coefficient lists, pairs and
+    matrices (``num[0]``, ``den[1]``, ``A[0,1]``, ``limits[0]``, ``band[1]``,
+    ``values[2]``)."""
+    from ..fcs.blocks import block_parameters
     out = {}
 
     def add(name, dim, unit):
@@ -58,8 +63,11 @@ def fcs_parameters(fcs) -> dict[str, Parameter]:
         add(f"{s.name}.delay", "time", "s")
         add(f"{s.name}.noise", dim, unit)
         add(f"{s.name}.bias", dim, unit)
+        if s.quantization > 0:
+            add(f"{s.name}.quantization", dim, unit)
     for a in fcs.actuators:
         rate = ("", "1/s") if a.surface == "dT" else ("rate", "rad/s")
+        position = ("", "1") if a.surface == "dT" else ("angle", "rad")
         if a.order == 1:
             add(f"{a.name}.bandwidth", "rate", "rad/s")
         elif a.order == 2:
@@ -67,19 +75,74 @@ def fcs_parameters(fcs) -> dict[str, Parameter]:
             add(f"{a.name}.zeta", "", "1")
         if math.isfinite(a.rate_limit):
             add(f"{a.name}.rate_limit", *rate)
+        if a.limits is not None:
+            add(f"{a.name}.limits[0]", *position)
+            add(f"{a.name}.limits[1]", *position)
     for b in fcs.blocks:
-        for key, value in b.params.items():
-            if isinstance(value, (int, float)) and not isinstance(value, bool):
-                add(f"{b.name}.{key}", *_BLOCK_FIELDS.get(key, ("", "")))
+        for key in block_parameters(b):
+            add(f"{b.name}.{key}", *_BLOCK_FIELDS.get(key, ("", "")))
     return out
 
 
+def not_dispersible(fcs, name: str) -> str:
+    """Why ``name`` (fcs.ELEMENT.FIELD) is no dispersible parameter of ``fcs`` (for the
+    message at load)."""
+    from ..errors import closest
+    element, _, field = name[len(PREFIX):].partition(".")
+    sensors = {s.name: s for s in fcs.sensors}
+    actuators = {a.name: a for a in fcs.actuators}
+    blocks = {b.name: b for b in fcs.blocks}
+    commands = {c.name for c in fcs.commands}
+    known = list(sensors) + list(actuators) + list(blocks)
+    if element in commands:
+        return f"'{element}' is a command: it has no parameters (drive it with [run] inputs)"
+    if element not in known:
+        return f"the FCS has no sensor, block or actuator '{element}'{closest(element, known)}"
+    if field == "sample_rate":
+        return (f"'{name}': sample rates cannot be dispersed (the sample period must stay a "
+                "whole number of time steps, and it sets the program's discrete layout)")
+    if field in ("name", "channel", "surface", "command", "type", "input", "inputs",
+                 "condition", "method", "schedule"):
+        return f"'{name}' is not a number"
+    if element in sensors and field in ("lag", "quantization"):
+        return (f"sensor '{element}' has no {field}: dispersing one would add a stage (give "
+                f"it a nonzero {field} in the FCS file)")
+    if element in actuators:
+        a = actuators[element]
+        if field == "rate_limit":
+            return (f"actuator '{element}' has no rate limit (give rate_limit in the FCS file "
+                    "to disperse it)")
+        if field.startswith("limits"):
+            return (f"actuator '{element}' has no limits of its own (it uses the aircraft's "
+                    "control limits): give limits = [lower, upper] in the FCS file to "
+                    "disperse them, as limits[0] and limits[1]" if a.limits is None else
+                    f"'{name}': the limits are limits[0] (lower) and limits[1] (upper)")
+        if field in ("bandwidth", "wn", "zeta"):
+            return (f"actuator '{element}' is of order {a.order}: its dynamics are "
+                    + {0: "ideal (no parameters)", 1: "bandwidth",
+                       2: "wn and zeta"}[a.order])
+    if element in blocks:
+        from ..fcs.blocks import block_parameters
+        b = blocks[element]
+        if b.params.get("schedule") is not None and field.startswith(("values", "breakpoints")):
+            return (f"the schedule of gain block '{element}' is dispersed through "
+                    f"'{element}.gain', which multiplies every scheduled value")
+        own = list(block_parameters(b))
+        return (f"block '{element}' ({b.type}) has no number '{field}'{closest(field, own)}; "
+                f"its numbers are {', '.join(own) if own else 'none'}")
+    return f"'{name}' is not a dispersible FCS parameter"
+
+
 def nominal_fcs_value(fcs, name: str) -> float:
+    from ..fcs.blocks import block_parameters
+    from ..fcs.model import indexed
     element, _, field = name[len(PREFIX):].partition(".")
     for item in fcs.sensors + fcs.actuators:
         if item.name == element:
-            return float(getattr(item, field))
-    return float(fcs.block(element).params[field])
+            base, index = indexed(field)
+            value = getattr(item, base)
+            return float(value[index[0]] if index else value)
+    return block_parameters(fcs.block(element))[field]
 
 
 def layout(fcs, dispersions) -> dict:
@@ -207,7 +270,8 @@ def _linear_metrics(tp, program, dt, groups, sensors):
 
 def check_linear(tp, program, dt, groups, sensors, where: str) -> None:
     """The nominal sample's linear metrics, computed once: an FCS they do not apply to
-    (discrete parts) is a user error at load, not a column of NaN."""
+    (several sample rates; a sampled-data loop whose actuator is not driven by one held
+    signal) is a user error at load, not a column of NaN."""
     try:
         linear_metrics(tp, program, dt, groups, sensors)
     except InputError as exc:

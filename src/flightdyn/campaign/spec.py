@@ -511,6 +511,9 @@ def _dispersions(sec, params, signals, aircraft, commands=None, fcs=None):
     seen = set()
     for name, raw in _flatten(sec.data):
         if name not in params:
+            if fcs is not None and name.startswith("fcs."):
+                from .fcs import not_dispersible
+                raise _at(sec, name, not_dispersible(fcs, name))
             raise _at(sec, name, f"unknown parameter '{name}'{closest(name, params)}; see "
                                  "docs/montecarlo.md for the parameter names")
         if name in seen:

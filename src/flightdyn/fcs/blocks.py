@@ -120,13 +120,46 @@ def lti_matrices(block: Block):
     raise ValueError(t)
 
 
+# numeric parameters a block has when its file leaves them out (dispersions start there)
+DEFAULTS = {"lead_lag": {"gain": 1.0}, "washout": {"gain": 1.0}, "lag": {"gain": 1.0},
+            "notch": {"zeta_zero": 0.0, "zeta_pole": 0.7}, "pid": {"tau": 0.01},
+            "switch": {"threshold": 0.0}}
+
+
+def block_parameters(block: Block) -> dict:
+    """Every number of a block by its dispersion name: scalars ("gain", "tau", ...,
+    defaults included), elements of coefficient lists, pairs and matrices ("num[0]",
+    "limits[1]", "A[0,1]")."""
+    out = {}
+    params = {**DEFAULTS.get(block.type, {}), **block.params}
+    for key, value in params.items():
+        if key == "schedule":
+            continue
+        if isinstance(value, (int, float)) and not isinstance(value, bool):
+            out[key] = float(value)
+        elif isinstance(value, (tuple, list, np.ndarray)):
+            arr = np.asarray(value, dtype=float)
+            for index in np.ndindex(arr.shape):
+                out[f"{key}[{','.join(str(i) for i in index)}]"] = float(arr[index])
+    return out
+
+
 def rebuild_block(block: Block, attr: str, value: float) -> Block:
-    """The block with one numeric parameter changed (dispersions)."""
-    if attr == "sample_rate":
-        return replace(block, sample_rate=value)
-    if attr not in block.params or not isinstance(block.params[attr], (int, float)):
+    """The block with one numeric parameter changed (dispersions; names as
+    :func:`block_parameters`), checked as its file would be."""
+    from .model import indexed, with_element
+    if attr not in block_parameters(block):
         raise KeyError(f"block '{block.name}' has no numeric parameter '{attr}'")
-    return replace(block, params={**block.params, attr: value})
+    base, index = indexed(attr)
+    params = {**DEFAULTS.get(block.type, {}), **block.params}
+    params[base] = with_element(params[base], index, value) if index else value
+    if base in ("limits", "band") and not params[base][0] < params[base][1]:
+        raise InputError(f"block '{block.name}': {attr} = {value:.6g} puts the lower "
+                         f"{base} at or above the upper")
+    if base == "breakpoints" and np.any(np.diff(params[base]) <= 0):
+        raise InputError(f"block '{block.name}': {attr} = {value:.6g}: breakpoints must "
+                         "increase")
+    return replace(block, params=params)
 
 
 def period_steps(rate: float, dt: float, where: Where, what: str) -> int:

@@ -143,15 +143,50 @@ def _rate(system) -> float:
     return 0.0 if not dt or dt is True else 1.0 / float(dt)
 
 
+def indexed(attr: str):
+    """'limits[1]' -> ('limits', (1,)); 'A[0,1]' -> ('A', (0, 1)); 'gain' -> ('gain', ())."""
+    base, _, rest = attr.partition("[")
+    if not rest:
+        return attr, ()
+    if not rest.endswith("]"):
+        raise KeyError(f"cannot read the index of '{attr}' (e.g. num[0], A[0,1])")
+    try:
+        return base, tuple(int(i) for i in rest[:-1].split(","))
+    except ValueError:
+        raise KeyError(f"cannot read the index of '{attr}' (e.g. num[0], A[0,1])") from None
+
+
+def with_element(array, index, value):
+    """A copy of ``array`` (tuple, list or ndarray) with ``array[index]`` = value."""
+    out = np.array(array, dtype=float)
+    try:
+        out[index] = value
+    except IndexError:
+        raise KeyError(f"index {list(index)} is out of range for a {out.shape} array") from None
+    return tuple(out) if isinstance(array, tuple) else out
+
+
 def _change(fcs, name, attr, value, rebuild):
+    base, index = indexed(attr)
     for group in ("sensors", "actuators"):
         items = getattr(fcs, group)
         for k, item in enumerate(items):
             if item.name == name:
-                if not hasattr(item, attr) or attr in ("name", "channel", "surface", "command"):
+                if not hasattr(item, base) or base in ("name", "channel", "surface", "command",
+                                                       "where"):
                     raise KeyError(f"{name} has no numeric field '{attr}'")
+                if index:
+                    if base != "limits" or item.limits is None:
+                        raise KeyError(f"{name} has no field '{attr}'")
+                    value = with_element(item.limits, index, value)
+                    if not value[0] < value[1]:
+                        from ..errors import InputError
+                        raise InputError(f"{name}.{attr} = {value[index[0]]:.6g} puts the "
+                                         "lower limit at or above the upper")
+                elif base == "limits":
+                    raise KeyError(f"{name}.limits is a pair: give limits[0] or limits[1]")
                 new = list(items)
-                new[k] = replace(item, **{attr: value})
+                new[k] = replace(item, **{base: value})
                 return replace(fcs, **{group: tuple(new)})
     for k, b in enumerate(fcs.blocks):
         if b.name == name:

@@ -841,12 +841,13 @@ def closed_loop_modes(cl: ClosedLoop):
     states = _parts_states(cl, parts)
     n_air = len(cl.airframe.states)
     system = _gain_family(cl, parts)
-    lam0, origins, order = _open_loop_roots(cl, system(0.0), states, n_air)
-    lam, vec = _follow(system, lam0)
+    lam0, origins, order, p0 = _open_loop_roots(cl, system(0.0), states, n_air)
+    lam, vec, mixed = _follow(system, lam0)
     left = np.linalg.inv(vec).T
     part = np.abs(left * vec)
     part = part / part.sum(axis=0, keepdims=True)
     names = _resolve(lam0, origins, part, states)
+    _unmix(names, mixed, p0, part)
     T = cl.dt
     with np.errstate(divide="ignore"):
         s_roots = np.log(lam.astype(complex)) / T if T else lam.astype(complex)
@@ -863,31 +864,36 @@ def closed_loop_modes(cl: ClosedLoop):
             if partner != k and names[partner] != name:
                 name = _pair_name(name, names[partner], origins, part[:, k], lam0)
         found.append([name, s_k, _normalized(vec[:, k], states, vt0), part[:, k]])
-    _check_character(found, origins, states, n_air)
+    _check_character(found, origins, states, n_air, p0)
     return _numbered([f[:3] for f in found], order)
 
 
-def _check_character(found, origins, states, n_air):
-    """Participation has the last word on what continuity named: a root named after an
-    airframe mode whose FCS states take a larger part than the mode's own motion (a Dutch
-    roll branch that became an actuator loop oscillation) exchanges names with the root
-    named after an FCS state that is most that motion, of the same kind (oscillatory or
-    real), when that one is mostly it (share > 1/2); the root the airframe name left is
-    named after its most participating FCS state."""
-    keys = {o[0]: o[1] for o in origins if not o[0].startswith("fcs:")}
+def _check_character(found, origins, states, n_air, p0):
+    """Participation has the last word on what continuity named.  For each airframe name,
+    the signature is the participation of its open-loop root; when a root named after an
+    FCS state, of the same kind (oscillatory or real) and mostly airframe motion (airframe
+    share > 1/2), overlaps that signature more than the root continuity gave the name to
+    (a Dutch roll branch that became an actuator-loop oscillation, a roll root that became
+    a yaw-rate/washout one), the two exchange names, and the root the airframe name left
+    is named after its most participating FCS state."""
     fcs_i = list(range(n_air, len(states)))
+    signature = {}
+    for k, (name, _) in enumerate(origins):
+        if not name.startswith("fcs:") and name != "integrator":
+            signature.setdefault(name, p0[:, k])
     for entry in found:
         name, lam, _, p = entry
-        if name not in keys or p[fcs_i].sum() <= p[keys[name]].sum():
+        if name not in signature:
             continue
-        own = keys[name]
-        rivals = [f for f in found if f[0].startswith("fcs:") and (f[1].imag > 0) == (lam.imag > 0)
-                  and f[3][own].sum() > 0.5]
-        if not rivals:
+        sig = signature[name]
+        rivals = [f for f in found if f[0].startswith("fcs:")
+                  and (f[1].imag > 0) == (lam.imag > 0) and f[3][:n_air].sum() > 0.5]
+        if not rivals or not fcs_i:
             continue
-        best = max(rivals, key=lambda f: f[3][own].sum())
-        best[0] = name
-        entry[0] = f"fcs:{states[fcs_i[int(np.argmax(p[fcs_i]))]]}"
+        best = max(rivals, key=lambda f: np.minimum(sig, f[3]).sum())
+        if np.minimum(sig, best[3]).sum() > np.minimum(sig, p).sum():
+            best[0] = name
+            entry[0] = f"fcs:{states[fcs_i[int(np.argmax(p[fcs_i]))]]}"
 
 
 def _parts_states(cl, parts):
@@ -926,7 +932,7 @@ def _open_loop_roots(cl, M0, states, n_air):
     (name, indices of the states whose participation identifies it)."""
     from ..linear.modes import modes
     T = cl.dt
-    lam_a = np.linalg.eigvals(M0[:n_air, :n_air])
+    lam_a, vec_a = np.linalg.eig(M0[:n_air, :n_air])
     lam_f, vec_f = np.linalg.eig(M0[n_air:, n_air:])
     named = modes(cl.airframe)
     lon = [i for i in range(n_air) if states[i] in _LON]
@@ -948,7 +954,14 @@ def _open_loop_roots(cl, M0, states, n_air):
     for k in range(lam_f.size):
         j = n_air + int(np.argmax(part[:, k]))
         origins.append((f"fcs:{states[j]}", [j]))
-    return np.concatenate([lam_a, lam_f]), origins, [m.name for m in named]
+    # participation at gain 0 (block triangular: each block's own, zero in the other)
+    n = len(states)
+    p0 = np.zeros((n, n))
+    with np.errstate(all="ignore"):
+        p0[:n_air, :n_air] = np.abs(np.linalg.inv(vec_a).T * vec_a)
+    p0[n_air:, n_air:] = part
+    p0 = np.nan_to_num(p0 / np.maximum(p0.sum(axis=0, keepdims=True), 1e-300))
+    return np.concatenate([lam_a, lam_f]), origins, [m.name for m in named], p0
 
 
 def _follow(system, lam0):
@@ -960,6 +973,16 @@ def _follow(system, lam0):
     from scipy.optimize import linear_sum_assignment
     g, step, lam = 0.0, 1.0 / 64.0, lam0.astype(complex)
     vec = None
+    group = list(range(len(lam)))                 # union-find of mixed identities
+
+    def root(i):
+        while group[i] != i:
+            i = group[i]
+        return i
+
+    def oscillatory(values):
+        return np.abs(values.imag) > 1e-9 * (1.0 + np.abs(values))
+
     for _ in range(5000):
         if g >= 1.0:
             break
@@ -980,11 +1003,18 @@ def _follow(system, lam0):
                 np.linalg.norm(vec, axis=0), np.linalg.norm(new_vec, axis=0))
             rows, cols = linear_sum_assignment(cost / (sep[:, None] + scale[:, None])
                                                - 10.0 * similar)
+        before, after = oscillatory(lam), oscillatory(new[cols])
+        for i in np.flatnonzero(before & ~after):  # a pair splits onto the real axis: which
+            j = int(np.argmin(np.abs(lam - np.conj(lam[i]))))   # real root is which is
+            group[root(i)] = root(j)              # not continuity's to tell
         lam, vec, g = new[cols], new_vec[:, cols], g_new
         step = min(2.0 * step, 0.125)
     if vec is None:
         lam, vec = np.linalg.eig(system(1.0))
-    return lam, vec
+    mixed = {}
+    for i in range(len(lam)):
+        mixed.setdefault(root(i), []).append(i)
+    return lam, vec, [m for m in mixed.values() if len(m) > 1]
 
 
 def _resolve(lam0, origins, part, states):
@@ -1014,6 +1044,22 @@ def _resolve(lam0, origins, part, states):
         for r, c in zip(rows, cols):
             names[group[r]] = candidates[c][0]
     return names
+
+
+def _unmix(names, mixed, p0, part):
+    """Roots that met on the real axis, went round as a complex pair and split again: their
+    names go by participation, each to the root whose participation overlaps most with that
+    of the open-loop root the name belongs to (sum of the smaller share, state by state)."""
+    from scipy.optimize import linear_sum_assignment
+    for members in mixed:
+        if len({names[i] for i in members}) < 2:
+            continue
+        overlap = np.array([[np.minimum(p0[:, a], part[:, b]).sum() for b in members]
+                            for a in members])
+        rows, cols = linear_sum_assignment(-overlap)
+        given = [names[i] for i in members]
+        for r, c in zip(rows, cols):
+            names[members[c]] = given[r]
 
 
 def _pair_name(a, b, origins, p, lam0):

@@ -208,3 +208,20 @@ def test_dutch_roll_is_the_root_grown_from_the_open_loop_one(aircraft, fcs, chan
     assert abs(_dutch_roll(weak).eigenvalue - open_loop.eigenvalue) < 1e-3 * open_loop.wn
     fast = [m for m in closed_loop_modes(cl) if m.name.startswith("fcs:")]
     assert all(abs(m.eigenvalue - dr.eigenvalue) > 1e-6 for m in fast)
+
+
+def test_campaign_linear_metrics_of_a_sampled_data_damper(cruise, navion):
+    """[linear] metrics of an FCS with discrete parts: the margins of the loop cut at the
+    held output driving the elevator, and the discrete closed-loop modes."""
+    from flightdyn.campaign.fcs import linear_metrics
+    from flightdyn.fcs.program import build
+    f = fd.load_fcs(FCS / "navion_digital_pitch_damper.toml")
+    program = build(f, navion, 0.01)
+    values = linear_metrics(cruise, program, 0.01, ("modes", "margins"), True)
+    cl = closed_loop(cruise, f)
+    at_de, at_gyro = margins(cl, sensors=True)
+    assert values["gain_margin_db_de"] == pytest.approx(at_de.gain_margin_db, rel=1e-12)
+    assert values["phase_margin_deg_q_m"] == pytest.approx(at_gyro.phase_margin_deg, rel=1e-12)
+    sp = next(m for m in closed_loop_modes(cl) if m.name == "short_period")
+    assert values["short_period_zeta"] == pytest.approx(sp.zeta, rel=1e-12)
+    assert 0.8 < sp.zeta < 0.85 and at_de.gain_margin_db > 6 and at_de.phase_margin_deg > 45

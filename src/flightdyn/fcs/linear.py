@@ -830,8 +830,9 @@ def closed_loop_modes(cl: ClosedLoop):
     so a closed-loop root carries the name of the open-loop root it grew from, never the
     name of its rank.  Where continuity cannot tell (roots that coincide at gain 0, such as
     the position, heading and FCS integrators at 0, or a complex pair grown from two
-    different real roots), participation factors |w_i v_i| decide: the name whose states
-    take the larger part.  Roots from the airframe's integrators are ``altitude``,
+    different real roots, or real roots that met, went round as a pair and split again),
+    participation factors |w_i v_i| decide; and they have the last word where continuity
+    misleads (:func:`_check_character`).  Roots from the airframe's integrators are ``altitude``,
     ``heading``, ``position_x``, ``position_y``.  A sampled-data closed loop (``cl.dt``)
     gives its roots z as s = ln(z)/T (roots at z = 0 have no s and are left out), named the
     same way.  Zero roots (s = 0) are left out, as :func:`flightdyn.linear.modes` does."""
@@ -842,7 +843,7 @@ def closed_loop_modes(cl: ClosedLoop):
     n_air = len(cl.airframe.states)
     system = _gain_family(cl, parts)
     lam0, origins, order, p0 = _open_loop_roots(cl, system(0.0), states, n_air)
-    lam, vec, mixed = _follow(system, lam0)
+    lam, vec, mixed = _follow(system, lam0, cl.dt)
     left = np.linalg.inv(vec).T
     part = np.abs(left * vec)
     part = part / part.sum(axis=0, keepdims=True)
@@ -964,12 +965,14 @@ def _open_loop_roots(cl, M0, states, n_air):
     return np.concatenate([lam_a, lam_f]), origins, [m.name for m in named], p0
 
 
-def _follow(system, lam0):
+def _follow(system, lam0, T=0.0):
     """The roots (and right eigenvectors) of system(1) in the order of lam0, the roots of
     system(0), each followed by continuity in the loop gain: a step is accepted when each
     root's nearest successor is unambiguous (moved less than 0.3 of its distance to any
     other root), else halved; where it stays ambiguous (two roots of decoupled motions
-    crossing on the real axis) the eigenvectors' continuity decides."""
+    crossing on the real axis) the eigenvectors' continuity decides.  Distances are taken
+    in s (s = ln(z)/T for a discrete system, whose slow roots crowd z = 1), and not between
+    roots that coincided at gain 0 (participation names those, :func:`_resolve`)."""
     from scipy.optimize import linear_sum_assignment
     g, step, lam = 0.0, 1.0 / 64.0, lam0.astype(complex)
     vec = None
@@ -983,19 +986,27 @@ def _follow(system, lam0):
     def oscillatory(values):
         return np.abs(values.imag) > 1e-9 * (1.0 + np.abs(values))
 
+    def in_s(values):
+        if not T:
+            return values
+        with np.errstate(divide="ignore"):
+            return np.log(np.where(values == 0, 1e-300, values)) / T
+
+    start = np.abs(lam0[:, None] - lam0[None, :]) <= 1e-8 * (1.0 + np.abs(lam0))[:, None]
     for _ in range(5000):
         if g >= 1.0:
             break
         g_new = min(1.0, g + step)
         new, new_vec = np.linalg.eig(system(g_new))
-        cost = np.abs(lam[:, None] - new[None, :])
-        scale = 1e-9 * (1.0 + np.abs(lam))
-        gaps = np.abs(lam[:, None] - lam[None, :])
-        gaps[gaps <= scale[:, None]] = np.inf        # coincident roots: participation decides
+        old_s, new_s = in_s(lam), in_s(new)
+        cost = np.abs(old_s[:, None] - new_s[None, :])
+        scale = 1e-9 * (1.0 + np.abs(old_s))
+        gaps = np.abs(old_s[:, None] - old_s[None, :])
+        gaps[(gaps <= scale[:, None]) | start] = np.inf   # coincident: participation decides
         sep = gaps.min(axis=1)
         rows, cols = linear_sum_assignment(cost)
         ambiguous = np.any(cost[rows, cols] > np.maximum(0.3 * sep, scale))
-        if ambiguous and step > 1e-5:
+        if ambiguous and step > 1e-4:
             step /= 2.0
             continue
         if ambiguous and vec is not None:

@@ -513,7 +513,8 @@ def _dispersions(sec, params, signals, aircraft, commands=None, fcs=None):
         if name not in params:
             if fcs is not None and name.startswith("fcs."):
                 from .fcs import not_dispersible
-                raise _at(sec, name, not_dispersible(fcs, name))
+                raise _at(sec, name, f"unknown parameter '{name}'{closest(name, params)}: "
+                                     + not_dispersible(fcs, name))
             raise _at(sec, name, f"unknown parameter '{name}'{closest(name, params)}; see "
                                  "docs/montecarlo.md for the parameter names")
         if name in seen:

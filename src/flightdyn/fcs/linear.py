@@ -863,7 +863,8 @@ def closed_loop_modes(cl: ClosedLoop):
         if s_k.imag > 0.0:
             partner = int(np.argmin(np.abs(lam - np.conj(lam[k]))))
             if partner != k and names[partner] != name:
-                name = _pair_name(name, names[partner], origins, part[:, k], lam0)
+                name = _pair_name(name, names[partner], origins, part[:, k], lam0,
+                                  states)
         found.append([name, s_k, _normalized(vec[:, k], states, vt0), part[:, k]])
     _check_character(found, origins, states, n_air, p0)
     return _numbered([f[:3] for f in found], order)
@@ -1073,11 +1074,13 @@ def _unmix(names, mixed, p0, part):
             names[members[c]] = given[r]
 
 
-def _pair_name(a, b, origins, p, lam0):
+def _pair_name(a, b, origins, p, lam0, states):
     """A complex pair grown from two roots named differently: both airframe roots (roll and
     spiral) give the joined name, faster first; else the name whose states participate
     more."""
     keys = {o[0]: o[1] for o in origins}
+    keys.update({_INTEGRATOR_NAMES[states[k]]: [k] for name, ks in origins
+                 if name == "integrator" for k in ks})
     airframe = [n for n in (a, b) if not n.startswith("fcs:")]
     if len(airframe) == 2:
         speed = {o[0]: abs(l) for o, l in zip(origins, lam0)}

@@ -877,7 +877,9 @@ def _check_character(found, origins, states, n_air, p0):
     share > 1/2), overlaps that signature more than the root continuity gave the name to
     (a Dutch roll branch that became an actuator-loop oscillation, a roll root that became
     a yaw-rate/washout one), the two exchange names, and the root the airframe name left
-    is named after its most participating FCS state."""
+    is named after its most participating FCS state.  A root still named after an FCS state
+    but nine tenths airframe motion is named after its family instead
+    (``longitudinal_real``, ``lateral_oscillation``, ...)."""
     fcs_i = list(range(n_air, len(states)))
     signature = {}
     for k, (name, _) in enumerate(origins):
@@ -896,6 +898,12 @@ def _check_character(found, origins, states, n_air, p0):
         if np.minimum(sig, best[3]).sum() > np.minimum(sig, p).sum():
             best[0] = name
             entry[0] = f"fcs:{states[fcs_i[int(np.argmax(p[fcs_i]))]]}"
+    lon = [i for i in range(n_air) if states[i] in _LON or states[i] in ("x", "z")]
+    for entry in found:          # grown from an FCS root, yet airframe motion almost only
+        name, lam, _, p = entry
+        if name.startswith("fcs:") and p[:n_air].sum() > 0.9:
+            family = "longitudinal" if 2 * p[lon].sum() > p[:n_air].sum() else "lateral"
+            entry[0] = f"{family}_{'oscillation' if lam.imag > 0 else 'real'}"
 
 
 def _parts_states(cl, parts):

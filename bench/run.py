@@ -443,8 +443,12 @@ def thread_scaling(n: int = 10_000, steps: int = 200, repeats: int = 3) -> dict:
 
 # -- report --------------------------------------------------------------------------------
 def identification_time(repeats: int) -> dict:
-    """One output-error iteration (sensitivities of 10 coefficients, information matrix,
-    Levenberg-Marquardt step, the trial run) and one equation-error fit, 30 s at 100 Hz."""
+    """One output-error iteration (nominal run and sensitivities of 10 coefficients,
+    information matrix, Levenberg-Marquardt step, the trial run) and one equation-error
+    fit, 30 s at 100 Hz.  The iteration is timed on all of numba's threads (the
+    sensitivity trajectories run in parallel) and on one, in alternating rounds, so the
+    two see the same machine load; the load average is recorded around them."""
+    import numba
     import flightdyn as fd
     from flightdyn.identify import NonlinearModel, equation_error, from_time_history
     from flightdyn.identify.output_error import _information, _noise_covariance
@@ -466,11 +470,38 @@ def identification_time(repeats: int) -> dict:
 
     iteration()
     equation_error(ac, data, IDENTIFY_FREE)
-    oe_best, oe_median = best_of(iteration, repeats)
+    threads = numba.config.NUMBA_NUM_THREADS
+    load_before = os.getloadavg()[0]
+    times = {threads: [], 1: []}
+    for _ in range(repeats):
+        for n in times:
+            numba.set_num_threads(n)
+            times[n].append(best_of(iteration, 1)[0])
+    numba.set_num_threads(threads)
+    load_after = os.getloadavg()[0]
     ee_best, ee_median = best_of(lambda: equation_error(ac, data, IDENTIFY_FREE), 5 * repeats)
+    one = times[1]
     return {"samples": data.n, "free": len(IDENTIFY_FREE), "outputs": len(model.outputs),
-            "oe_iteration_s_best": oe_best, "oe_iteration_s_median": oe_median,
+            "threads": threads,
+            "oe_iteration_s_best": min(times[threads]),
+            "oe_iteration_s_median": statistics.median(times[threads]),
+            "oe_iteration_1_thread_s_best": min(one),
+            "oe_iteration_1_thread_s_median": statistics.median(one),
+            "loadavg_1min_before": load_before, "loadavg_1min_after": load_after,
             "equation_error_s_best": ee_best, "equation_error_s_median": ee_median}
+
+
+def _identify_line(ident: dict) -> str:
+    return (f"identification, {ident['samples']} samples, {ident['free']} free coefficients: "
+            f"output-error iteration {ident['oe_iteration_s_best'] * 1e3:.0f} ms best, "
+            f"{ident['oe_iteration_s_median'] * 1e3:.0f} ms median on {ident['threads']} "
+            f"threads (1 thread: {ident['oe_iteration_1_thread_s_best'] * 1e3:.0f} ms best, "
+            f"{ident['oe_iteration_1_thread_s_median'] * 1e3:.0f} ms median; target < "
+            f"{TARGETS['oe_iteration_s'] * 1e3:.0f} ms); equation error "
+            f"{ident['equation_error_s_best'] * 1e3:.1f} ms best, "
+            f"{ident['equation_error_s_median'] * 1e3:.1f} ms median (target < "
+            f"{TARGETS['equation_error_s'] * 1e3:.0f} ms); load average (1 min) "
+            f"{ident['loadavg_1min_before']:.2f} before, {ident['loadavg_1min_after']:.2f} after")
 
 
 def fmt_rate(v):
@@ -526,13 +557,7 @@ def _print_core(r: dict, js) -> None:
         print(f"exact linearization    not available ({lin.get('reason')})")
     ident = r.get("identify")
     if ident:
-        print(f"identification, {ident['samples']} samples, {ident['free']} free coefficients: "
-              f"output-error iteration {ident['oe_iteration_s_best'] * 1e3:.0f} ms best, "
-              f"{ident['oe_iteration_s_median'] * 1e3:.0f} ms median (target < "
-              f"{TARGETS['oe_iteration_s'] * 1e3:.0f} ms); equation error "
-              f"{ident['equation_error_s_best'] * 1e3:.1f} ms best, "
-              f"{ident['equation_error_s_median'] * 1e3:.1f} ms median (target < "
-              f"{TARGETS['equation_error_s'] * 1e3:.0f} ms)")
+        print(_identify_line(ident))
     d = r.get("daveml")
     if d:
         nav, f16 = d["derivatives (navion)"], d["DAVE-ML F-16 (f16)"]
@@ -552,6 +577,8 @@ def print_report(r: dict) -> None:
     print(line)
     if "single" in r:
         _print_core(r, js)
+    elif "identify" in r:
+        print(_identify_line(r["identify"]))
     m = r.get("campaign")
     if m:
         print(f"campaign {m['n']:,} runs (summary only)  peak RSS {m['peak_rss_bytes'] / 2**20:.0f} "
@@ -603,22 +630,18 @@ def main(argv=None) -> int:
                     help="only the identification measures")
     ap.add_argument("--json", default=str(ROOT / "out" / "bench" / "results.json"))
     ap.add_argument("--only", default="", metavar="PARTS",
-                    help="run only these of startup, compile, threads (comma-separated)")
+                    help="run only these of startup, compile, threads, identify "
+                         "(comma-separated)")
     args = ap.parse_args(argv)
     quick = args.quick
     r = {"machine": f"{os.cpu_count()} CPUs, python {sys.version.split()[0]}",
          "loadavg": " ".join(f"{v:.2f}" for v in os.getloadavg())}
     if args.identify_only:
-        r["identify"] = identification_time(5)
-        ident = r["identify"]
-        print(f"load average {r['loadavg']}: output-error iteration "
-              f"{ident['oe_iteration_s_best'] * 1e3:.0f} ms best / "
-              f"{ident['oe_iteration_s_median'] * 1e3:.0f} ms median, equation error "
-              f"{ident['equation_error_s_best'] * 1e3:.1f} ms best / "
-              f"{ident['equation_error_s_median'] * 1e3:.1f} ms median")
+        r["identify"] = identification_time(7)
+        print(_identify_line(r["identify"]))
         return 0
     only = {p.strip() for p in args.only.split(",") if p.strip()}
-    unknown = only - {"startup", "compile", "threads"}
+    unknown = only - {"startup", "compile", "threads", "identify"}
     if unknown:
         ap.error(f"--only: unknown part(s) {', '.join(sorted(unknown))}")
     if only:
@@ -678,6 +701,8 @@ def _finish(r, parts, json_path, quick) -> int:
         r["threads"] = thread_scaling(steps=100 if quick else 200)
     if "compile" in parts:
         r["compile"] = cold_compile(each=not quick)
+    if "identify" in parts and "identify" not in r:
+        r["identify"] = identification_time(3 if quick else 7)
     print_report(r)
     if "round_earth" in r:
         import round_earth as rb

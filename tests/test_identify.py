@@ -14,7 +14,10 @@ from flightdyn.bundled import bundled_aircraft
 from flightdyn.errors import InputError
 from flightdyn.identify import (IdentificationError, from_time_history, make_flight_data,
                                 output_error)
-from flightdyn.identify import _kernels
+from flightdyn.identify import NonlinearModel, _kernels
+from flightdyn.identify.report import (identified_aircraft_text, identified_increments_text,
+                                       write_results)
+from flightdyn.identify.result import Estimate
 from flightdyn.identify.consistency import consistency
 from flightdyn.identify.equation_error import (equation_error, measured_coefficients,
                                                recursive_transform)
@@ -415,3 +418,92 @@ def test_output_error_increments_over_a_table_model(tmp_path):
     assert est.fit["converged"]
     with pytest.raises(InputError, match=r"delta\.Cm_q"):
         output_error(prior, data, ["Cm_q"])
+    # The identified file carries them as [aero.increments]: loaded and flown, it is the
+    # identified model (to rounding), and simulate flies the truth with it.
+    write_results(tmp_path / "id", est, aircraft_path=tmp_path / "prior.toml", plots=False)
+    text = (tmp_path / "id" / "identified.toml").read_text()
+    assert "[aero.increments]" in text
+    assert f'"{(tmp_path / "navion_tables.csv").resolve()}"' in text   # the tables flown
+    assert text.count("# identified (output-error), std error") == len(expected)
+    ident = fd.load_aircraft(tmp_path / "id" / "identified.toml")
+    assert ident.aero_increments.alpha_ref == alpha_ref
+    for key, value in zip(expected, est.values):
+        assert ident.aero_increments.get(key) == value
+    flown = NonlinearModel(ident, [data], [], hold="zoh").evaluate(np.zeros(0), False)[0][0]
+    np.testing.assert_allclose(flown, est.records[0].model, rtol=1e-12, atol=1e-12)
+    again = fd.simulate(ident, fd.trim(ident, fd.Condition(speed=176 * FT)), inputs, 10.0,
+                        integrator=fd.RK4(dt=0.02))
+    for channel in ("alpha", "q", "theta", "p", "a_z"):
+        np.testing.assert_allclose(again[channel], res[channel], rtol=1e-5,
+                                   atol=1e-6 * np.max(np.abs(res[channel])))
+    # estimated again over the identified file: its increments plus the new estimates
+    more = Estimate("output-error", ("delta.Cm_q", "delta.Cn_r"), np.array([0.25, -0.5]),
+                    np.array([0.01, 0.02]), np.array([0.01, 0.02]), np.zeros(2),
+                    np.diag([1e-4, 4e-4]), {})
+    twice = identified_increments_text(tmp_path / "id" / "identified.toml", more, 0.0)
+    (tmp_path / "twice.toml").write_text(twice)
+    ident2 = fd.load_aircraft(tmp_path / "twice.toml")
+    assert ident2.aero_increments.get("Cm_q") == est["delta.Cm_q"] + 0.25
+    assert ident2.aero_increments.get("Cn_r") == -0.5
+    assert ident2.aero_increments.alpha_ref == alpha_ref
+    assert "Cn_r = -0.5    # identified (output-error), std error 0.02 (not in the" in twice
+
+
+def test_increments_table_in_the_aircraft_file(tmp_path):
+    """[aero.increments] is a derivative model added to another model's coefficients:
+    flying a table model with Cm0 and Cm_q increments is flying its tables shifted by
+    them (the tables' moments are about the stability axes, as the increments' are);
+    a stability-derivative model refuses it (its coefficients are the file's numbers)."""
+    src = bundled_aircraft()["navion_tables"]
+    toml = src.read_text().replace("enabled = true", "enabled = false")
+    lines = (src.parent / "navion_tables.csv").read_text().splitlines()
+    head = next(i for i, ln in enumerate(lines) if ln.startswith("alpha,"))
+    cols = lines[head].split(",")
+    shifted = lines[:head + 1]
+    for ln in lines[head + 1:]:
+        v = [float(x) for x in ln.split(",")]
+        v[cols.index("Cm")] += 0.01
+        v[cols.index("Cm_q")] += -2.0
+        shifted.append(",".join(repr(float(x)) for x in v))
+    (tmp_path / "navion_tables.csv").write_text("\n".join(lines) + "\n")
+    (tmp_path / "shifted.csv").write_text("\n".join(shifted) + "\n")
+    (tmp_path / "shifted.toml").write_text(toml.replace('"navion_tables.csv"', '"shifted.csv"'))
+    (tmp_path / "inc.toml").write_text(toml + "\n[aero.increments]\nCm0 = 0.01\nCm_q = -2.0\n")
+    shifted_ac = fd.load_aircraft(tmp_path / "shifted.toml")
+    inc_ac = fd.load_aircraft(tmp_path / "inc.toml")
+    cond = fd.Condition(speed=176 * FT)
+    inputs = [fd.parse_signal("doublet:de:amp=2deg,start=0.5,width=0.5")]
+    a = fd.simulate(shifted_ac, fd.trim(shifted_ac, cond), inputs, 4.0, integrator=fd.RK4(dt=0.02))
+    b = fd.simulate(inc_ac, fd.trim(inc_ac, cond), inputs, 4.0, integrator=fd.RK4(dt=0.02))
+    np.testing.assert_allclose(b.data, a.data, rtol=1e-9, atol=1e-9)
+    navion = bundled_aircraft()["navion"].read_text()
+    (tmp_path / "bad.toml").write_text(navion + "\n[aero.increments]\nCm0 = 0.01\n")
+    with pytest.raises(InputError, match=r"aero\.increments.*change its coefficients"):
+        fd.load_aircraft(tmp_path / "bad.toml")
+
+
+def test_identified_file_in_per_degree_units(tmp_path):
+    """An estimate is written into a per-degree, textbook-convention [aero] table in the
+    file's own terms: reading the identified file back gives the estimate (the other
+    coefficients of this file are read per degree too: it is not flown)."""
+    ac = fd.load_aircraft(bundled_aircraft()["navion"])
+    lines = []
+    for ln in bundled_aircraft()["navion"].read_text().splitlines():
+        key = ln.split("=")[0].strip()
+        if key == "derivative_unit":
+            ln = 'derivative_unit = "per_deg"'
+        elif key == "aileron_convention":
+            ln = 'aileron_convention = "textbook"'
+        elif key in ("Cm_alpha", "Cl_da"):
+            ln = f"{key} = {ac.aero.get(key) * np.pi / 180 * (-1 if key == 'Cl_da' else 1)!r}"
+        lines.append(ln)
+    (tmp_path / "deg.toml").write_text("\n".join(lines) + "\n")
+    assert fd.load_aircraft(tmp_path / "deg.toml").aero.get("Cm_alpha") == pytest.approx(
+        ac.aero.get("Cm_alpha"), rel=1e-14)
+    est = Estimate("output-error", ("Cm_alpha", "Cl_da"), np.array([-0.7, 0.13]),
+                   np.array([0.01, 0.002]), np.array([0.01, 0.002]), np.zeros(2),
+                   np.diag([1e-4, 4e-6]), {})
+    (tmp_path / "id.toml").write_text(identified_aircraft_text(tmp_path / "deg.toml", est))
+    back = fd.load_aircraft(tmp_path / "id.toml").aero
+    assert back.get("Cm_alpha") == pytest.approx(-0.7, rel=1e-11)
+    assert back.get("Cl_da") == pytest.approx(0.13, rel=1e-11)

@@ -142,9 +142,6 @@ def cmd_identify(args):
                                for k, v in fit.items()))
     for p in written:
         print(f"wrote {p}")
-    if args.output and any(n.startswith("delta.") for n in est.names):
-        print("no identified aircraft file: the estimates are increments to the file's "
-              f"{load_aircraft(path).aero.describe()}; report.json holds them")
 
 
 def cmd_input_design(args):

@@ -8,7 +8,6 @@ times where it jumps (``breakpoints``), which the adaptive integrator steps onto
 
 from __future__ import annotations
 
-import csv
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -278,12 +277,12 @@ class CsvInput:
 
 def _is_time_history(path: Path) -> bool:
     """Whether ``path`` is a flightdyn time history (``simulate -o``): its JSON sidecar."""
-    import json
-    sidecar = path.with_suffix(".json")
+    from .userfiles import read_sidecar
     try:
-        return json.loads(sidecar.read_text()).get("format") == TIME_HISTORY_FORMAT
-    except (OSError, ValueError, AttributeError):
+        meta = read_sidecar(path)
+    except InputError:
         return False
+    return isinstance(meta, dict) and meta.get("format") == TIME_HISTORY_FORMAT
 
 
 def read_csv_input(path: str | Path, *, mode: str | None = None,
@@ -297,17 +296,9 @@ def read_csv_input(path: str | Path, *, mode: str | None = None,
         mode = "absolute" if _is_time_history(path) else "increment"
     if mode not in MODES:
         raise InputError(f"mode must be 'increment' or 'absolute', got '{mode}'", file=str(path))
-    import io
-    from .userfiles import read_user_text
-    rows = list(csv.reader(io.StringIO(read_user_text(path, what="input CSV"), newline="")))
-    if len(rows) < 2:
-        raise InputError("input CSV needs a header row and at least one data row", file=str(path))
-    header = [h.strip() for h in rows[0]]
-    names, units = [], []
-    for h in header:
-        name, _, unit = h.partition("[")
-        names.append(name.strip())
-        units.append(unit.rstrip("]").strip())
+    from .userfiles import UserCsv
+    table = UserCsv(path, what="input CSV", rows_needed="at least one data row")
+    names, units = table.names, table.units
     if names[0] not in ("time", "t"):
         raise InputError(f"first CSV column must be 'time', got '{names[0]}'", file=str(path), line=1)
     wanted = tuple(channels) if channels else CONTROL_NAMES
@@ -323,20 +314,9 @@ def read_csv_input(path: str | Path, *, mode: str | None = None,
         raise InputError(f"no control column (da, de, dr, dT) among {', '.join(names[1:])}"
                          f"{closest(names[1], CONTROL_NAMES) if len(names) == 2 else ''}",
                          file=str(path), line=1)
-    data = []
-    for n, row in enumerate(rows[1:], start=2):
-        if not row or all(not c.strip() for c in row):
-            continue
-        if len(row) != len(header):
-            raise InputError(f"row has {len(row)} values, the header has {len(header)}",
-                             file=str(path), line=n)
-        try:
-            data.append([float(row[0])] + [float(row[j]) for j in used])
-        except ValueError:
-            raise InputError(f"non-numeric value in row {row}", file=str(path), line=n) from None
-    if not data:
+    arr = table.values([0] + used)
+    if not len(arr):
         raise InputError("input CSV has a header but no data rows", file=str(path))
-    arr = np.array(data)
     if not np.all(np.isfinite(arr)):
         raise InputError("CSV holds NaN or infinite values", file=str(path))
     if np.any(np.diff(arr[:, 0]) <= 0):

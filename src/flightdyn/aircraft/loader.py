@@ -26,6 +26,7 @@ TOP_LEVEL = ("aircraft", "mass", "geometry", "propulsion", "sensors", "controls"
 _AERO_LOADERS: dict[str, Callable] = {}
 _TABLE_READERS: dict[str, Callable] = {}
 _MODEL_FILE_READERS: dict[str, Callable] = {}
+_INCREMENTS_READER: list[Callable] = []
 
 
 def register_aero_loader(name: str, loader: Callable) -> None:
@@ -46,6 +47,12 @@ def register_model_file_reader(table: str, reader: Callable) -> None:
     """``reader(section: Section)`` builds [mass] (MassProperties) or [propulsion]
     (Propulsion) when the table names a model file (``daveml = "FILE"``)."""
     _MODEL_FILE_READERS[table] = reader
+
+
+def register_increments_reader(reader: Callable) -> None:
+    """``reader(section, context, aero) -> AeroModel`` reads ``[aero.increments]``
+    (coefficient increments added to the model ``aero``; :mod:`flightdyn.aero.increments`)."""
+    _INCREMENTS_READER[:] = [reader]
 
 
 def _from_model_file(s: Section | None, table: str):
@@ -124,13 +131,20 @@ def load_aircraft(path: str | Path) -> Aircraft:
     sensors = f.sensors()
     limits = _limits(sec("controls"), propulsion)
     context = {"path": path, "mass": mass, "geometry": geometry, "units": units, "head": f}
+    increments_sec = aero_sec.sub("increments") if aero_sec.has("increments") else None
+    if increments_sec is not None:                 # the model's loader sees the rest
+        aero_sec = Section({k: v for k, v in aero_sec.data.items() if k != "increments"},
+                           aero_sec.name, file=aero_sec.file, lines=aero_sec.lines,
+                           units=aero_sec.units)
     aero = _AERO_LOADERS[model](aero_sec, context)
+    increments = (_INCREMENTS_READER[0](increments_sec, context, aero)
+                  if increments_sec is not None else None)
     for key, reader in _TABLE_READERS.items():
         if key in f.data:
             reader(f, sec(key))
     return Aircraft(name=f.name, source=f.source, mass=mass, geometry=geometry, aero=aero,
                     propulsion=propulsion, sensors=sensors, limits=limits, path=str(path),
-                    condition=f.condition)
+                    condition=f.condition, aero_increments=increments)
 
 
 def validate_file(path: str | Path) -> Aircraft:

@@ -109,6 +109,9 @@ class Aircraft:
     source: str = ""
     path: str | None = None
     condition: DataCondition | None = None
+    # [aero.increments]: a stability-derivative model (flightdyn.aero.DerivativeModel)
+    # whose coefficients add to those of ``aero`` in the kernels (docs/aircraft-format.md)
+    aero_increments: "AeroModel | None" = None
 
     def with_changes(self, **changes) -> "Aircraft":
         return replace(self, **changes)

@@ -20,6 +20,7 @@ from numba.extending import overload
 
 
 from .._jit import kernel
+from ..aero.derivatives import derivative_coefficients
 from ..aero.kernels import aero_coefficients
 from ..atmosphere import RHO0, density_and_sound_speed, density_and_sound_speed_offset
 from ..daveml.kernel import daveml_thrust
@@ -32,11 +33,13 @@ from ..disturbances.kernels import W_DT, body_wind
 P_INERTIA = 23          # c1..c9 of (13)-(21) in P[P_INERTIA:P_INERTIA + 9], set by pack
 P_PROPULSION = 32       # offset of a propulsion model's block in P (0: the thrust law)
 P_AIR = 33              # offset of the air block (disturbances.pack); 0 = ISA, still air
+P_INCREMENTS = 34       # offset of a block of coefficient increments ([aero.increments]: a
+                        # derivative model's block added to the model's coefficients); 0: none
 # A Python int on purpose: kernels pass it to the aerodynamic chain as a literal, which
 # compiles the chain's parameter offsets in as constants (an int64 offset made the batch
 # kernel 20 % slower).  Python code must not call an offset-taking kernel with it (that
 # would compile the chain a second time, for int64): it calls :func:`rate_coefficients`.
-P_AERO = 34
+P_AERO = 35
 
 # Extra quantities returned by :func:`dynamics` besides the state derivative.
 (A_VT, A_ALPHA, A_BETA, A_QBAR, A_ALPHADOT, A_BETADOT, A_VTDOT, A_FX, A_FY, A_FZ,
@@ -137,8 +140,15 @@ def rate_coefficients(P, alpha, beta, vt, p, q, r, da, de, dr, rho, mach):
     aero model (for Python callers: the offset goes in as the kernels' literal)."""
     _, c_ad, c_bd = aero_coefficients(int(P[P_AERO_KIND]), P, P_AERO, alpha, beta, vt, p, q, r,
                                       da, de, dr, P[P_B], P[P_CBAR], rho, mach)
-    return (body_coefficients(P, P_AERO, alpha, beta, c_ad),
-            body_coefficients(P, P_AERO, alpha, beta, c_bd))
+    c_ad = body_coefficients(P, P_AERO, alpha, beta, c_ad)
+    c_bd = body_coefficients(P, P_AERO, alpha, beta, c_bd)
+    o = int(P[P_INCREMENTS])
+    if o != 0:
+        _, i_ad, i_bd = derivative_coefficients(P, o, alpha, beta, vt, p, q, r, da, de, dr,
+                                                P[P_B], P[P_CBAR])
+        c_ad = add6(c_ad, body_coefficients(P, o, alpha, beta, i_ad))
+        c_bd = add6(c_bd, body_coefficients(P, o, alpha, beta, i_bd))
+    return c_ad, c_bd
 
 
 @kernel
@@ -243,7 +253,7 @@ def dynamics(x, ctrl, P, xdot, aux):
 @kernel(inline="always")
 def body_aero(P, u, v, w, vt, alpha, beta, p, q, r, ctrl, rho, mach):
     """Stage 2: aerodynamic coefficients from the model's kernel, rotated to body axes
-    (value, d/d alphadot_hat, d/d betadot_hat).  u, v, w, p, q, r are the body-axis
+    (value, d/d alphadot_hat, d/d betadot_hat), plus the file's increments if it has any.  u, v, w, p, q, r are the body-axis
     velocity and angular rate relative to the air; shared by the round-Earth equations."""
     kind = int(P[P_AERO_KIND])
     c0, c_ad, c_bd = aero_coefficients(kind, P, P_AERO, alpha, beta, vt, p, q, r,
@@ -253,7 +263,29 @@ def body_aero(P, u, v, w, vt, alpha, beta, p, q, r, ctrl, rho, mach):
         c0 = _to_body(P, P_AERO, ca, sa, cb, sb, c0)
         c_ad = _to_body(P, P_AERO, ca, sa, cb, sb, c_ad)
         c_bd = _to_body(P, P_AERO, ca, sa, cb, sb, c_bd)
+    o = int(P[P_INCREMENTS])
+    if o != 0:
+        c0, c_ad, c_bd = add_increments(P, o, c0, c_ad, c_bd, u, v, w, vt, alpha, beta, p, q,
+                                        r, ctrl, P[P_B], P[P_CBAR])
     return c0, c_ad, c_bd
+
+
+@kernel(inline="always")
+def add6(a, b):
+    return a[0] + b[0], a[1] + b[1], a[2] + b[2], a[3] + b[3], a[4] + b[4], a[5] + b[5]
+
+
+@kernel
+def add_increments(K, o, c0, c_ad, c_bd, u, v, w, vt, alpha, beta, p, q, r, ctrl, b, cbar):
+    """Body-axis coefficients (value, d/d alphadot_hat, d/d betadot_hat) plus the
+    increments of the derivative-model block ``K[o:]`` ([aero.increments],
+    docs/aircraft-format.md), rotated to body axes from its own frames."""
+    d0, d_ad, d_bd = derivative_coefficients(K, o, alpha, beta, vt, p, q, r, ctrl[0], ctrl[1],
+                                             ctrl[2], b, cbar)
+    ca, sa, cb, sb = flow_angle_trig(u, v, w, vt)
+    return (add6(c0, _to_body(K, o, ca, sa, cb, sb, d0)),
+            add6(c_ad, _to_body(K, o, ca, sa, cb, sb, d_ad)),
+            add6(c_bd, _to_body(K, o, ca, sa, cb, sb, d_bd)))
 
 
 @kernel

@@ -19,7 +19,9 @@ def pack(aircraft, *, gravity: float = G0, frozen_altitude: float | None = None)
     k = aero.kernel_params()
     prop = aircraft.propulsion.model
     kp = prop.kernel_params() if prop is not None else np.zeros(0)
-    P = np.zeros(eom.P_AERO + len(k) + len(kp))
+    inc = aircraft.aero_increments
+    ki = inc.kernel_params() if inc is not None else np.zeros(0)
+    P = np.zeros(eom.P_AERO + len(k) + len(kp) + len(ki))
     m, g, pr, s = aircraft.mass, aircraft.geometry, aircraft.propulsion, aircraft.sensors
     P[eom.P_MASS], P[eom.P_IXX], P[eom.P_IYY], P[eom.P_IZZ], P[eom.P_IXZ] = (
         m.mass, m.ixx, m.iyy, m.izz, m.ixz)
@@ -35,9 +37,13 @@ def pack(aircraft, *, gravity: float = G0, frozen_altitude: float | None = None)
     o = eom.P_INERTIA
     P[o:o + 9] = eom.inertia_constants(m.ixx, m.iyy, m.izz, m.ixz)    # (13)-(21), corrected c8
     P[eom.P_AERO:eom.P_AERO + len(k)] = k
+    o = eom.P_AERO + len(k)
     if prop is not None:                  # the propulsion model's block follows the aero's
-        P[eom.P_PROPULSION] = eom.P_AERO + len(k)
-        P[eom.P_AERO + len(k):] = kp
+        P[eom.P_PROPULSION] = o
+        P[o:o + len(kp)] = kp
+    if inc is not None:                   # then the coefficient increments' block
+        P[eom.P_INCREMENTS] = o + len(kp)
+        P[o + len(kp):] = ki
     return P
 
 

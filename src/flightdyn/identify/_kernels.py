@@ -10,11 +10,11 @@ part (complex step; the equations of motion are complex-step safe, ``dynamics/eo
 from __future__ import annotations
 
 import numpy as np
+from numba import prange
 
 from .._jit import kernel
 from ..aero.derivatives import derivative_coefficients
 from ..dynamics import eom
-from ..dynamics.integrators import rk4_step
 from ..dynamics.state import N_STATE
 
 # Model outputs, a subset of flightdyn.dynamics.state.OUTPUT_NAMES in this order.
@@ -58,52 +58,15 @@ def _scratch(x0):
             np.empty_like(x0), np.zeros(eom.N_AUX) * x0[0], np.zeros(eom.N_AUX) * x0[0])
 
 
-@kernel
-def fly(x0, controls, P, dt, n_steps, out):
-    """RK4 from ``x0`` over ``n_steps`` (controls: 3 rows per step, as ``rk4_run``, and one
-    more row at the last sample); writes the model outputs at the n_steps + 1 sample times
-    into ``out`` (rows).  Returns the number of samples written (fewer when the state stops
-    being finite)."""
-    k1, k2, k3, k4, tmp, aux, aux_tmp = _scratch(x0)
-    xdot = np.empty_like(x0)
-    x = x0.copy()
-    nxt = np.empty_like(x0)
-    for k in range(n_steps):
-        c = 3 * k
-        rk4_step(x, controls[c], controls[c + 1], controls[c + 2], P, dt, k1, k2, k3, k4,
-                 tmp, aux, aux_tmp, nxt)
-        _sensor_outputs(x, k1, aux, P, out[k])
-        for i in range(N_STATE):
-            x[i] = nxt[i]
-            if not np.isfinite(x[i].real):
-                return k + 1
-    eom.dynamics(x, controls[3 * n_steps], P, xdot, aux)
-    _sensor_outputs(x, xdot, aux, P, out[n_steps])
-    return n_steps + 1
-
-
-@kernel
-def fly_many(x0s, controls, P, dt, n_steps, out):
-    """:func:`fly` from each row of ``x0s`` (complex steps in the initial state); returns
-    the fewest samples any trajectory wrote."""
-    n_ok = n_steps + 1
-    for j in range(x0s.shape[0]):
-        n_ok = min(n_ok, fly(x0s[j], controls, P, dt, n_steps, out[j]))
-    return n_ok
-
-
 # ---------------------------------------------------------------------------------------
 # Free aerodynamic coefficients.  The packed P holds flags the dispatch branches on (real
 # only), so the free data travel separately as a block K (real or complex) laid out as a
 # DerivativeModel's: MODE_DERIVATIVES, K is the aircraft's own derivative model (the block
 # P[P_AERO:], its entries freed); MODE_INCREMENTS, K is a derivative model of increments
-# added to the coefficients of whatever model the aircraft has (tables, stall, DAVE-ML).
-MODE_DERIVATIVES, MODE_INCREMENTS = 0, 1
-
-
-@kernel(inline="always")
-def _add6(a, b):
-    return a[0] + b[0], a[1] + b[1], a[2] + b[2], a[3] + b[3], a[4] + b[4], a[5] + b[5]
+# added to the coefficients of whatever model the aircraft has (tables, stall, DAVE-ML,
+# with the file's own [aero.increments]); MODE_MODEL, the aircraft's model as it is (K is
+# not read).
+MODE_DERIVATIVES, MODE_INCREMENTS, MODE_MODEL = 0, 1, 2
 
 
 @kernel(inline="always")
@@ -113,23 +76,30 @@ def block_dynamics(mode, x, ctrl, P, K, xdot, aux):
     ua, va, wa = x[0] - air[0], x[1] - air[1], x[2] - air[2]
     pa, qa, ra = x[3] - air[3], x[4] - air[4], x[5] - air[5]
     vt, alpha, beta, rho, qbar, mach = eom.air_data(ua, va, wa, x[11], P)
-    c0, c_ad, c_bd = derivative_coefficients(K, 0, alpha, beta, vt, pa, qa, ra, ctrl[0],
-                                             ctrl[1], ctrl[2], P[eom.P_B], P[eom.P_CBAR])
-    ca, sa, cb, sb = eom.flow_angle_trig(ua, va, wa, vt)
-    c0 = eom._to_body(K, 0, ca, sa, cb, sb, c0)
-    c_ad = eom._to_body(K, 0, ca, sa, cb, sb, c_ad)
-    c_bd = eom._to_body(K, 0, ca, sa, cb, sb, c_bd)
-    if mode == MODE_INCREMENTS:
-        b0, b_ad, b_bd = eom.body_aero(P, ua, va, wa, vt, alpha, beta, pa, qa, ra, ctrl, rho,
+    if mode == MODE_DERIVATIVES:
+        c0, c_ad, c_bd = derivative_coefficients(K, 0, alpha, beta, vt, pa, qa, ra, ctrl[0],
+                                                 ctrl[1], ctrl[2], P[eom.P_B], P[eom.P_CBAR])
+        ca, sa, cb, sb = eom.flow_angle_trig(ua, va, wa, vt)
+        c0 = eom._to_body(K, 0, ca, sa, cb, sb, c0)
+        c_ad = eom._to_body(K, 0, ca, sa, cb, sb, c_ad)
+        c_bd = eom._to_body(K, 0, ca, sa, cb, sb, c_bd)
+    else:
+        c0, c_ad, c_bd = eom.body_aero(P, ua, va, wa, vt, alpha, beta, pa, qa, ra, ctrl, rho,
                                        mach)
-        c0, c_ad, c_bd = _add6(b0, c0), _add6(b_ad, c_ad), _add6(b_bd, c_bd)
+        if mode == MODE_INCREMENTS:
+            c0, c_ad, c_bd = eom.add_increments(K, 0, c0, c_ad, c_bd, ua, va, wa, vt, alpha,
+                                                beta, pa, qa, ra, ctrl, P[eom.P_B],
+                                                P[eom.P_CBAR])
     eom._motion(x, ctrl, P, air, vt, rho, qbar, mach, alpha, beta, c0, c_ad, c_bd, xdot, aux)
 
 
 @kernel
 def fly_block(x0, controls, P, K, mode, dt, n_steps, out):
-    """:func:`fly` with :func:`block_dynamics`: the classical RK4 step of
-    ``integrators.rk4_step``, its four stages and the last sample's evaluation one loop
+    """RK4 from ``x0`` over ``n_steps`` with :func:`block_dynamics` (controls: 3 rows per
+    step, as ``rk4_run``, and one more row at the last sample); writes the model outputs at
+    the n_steps + 1 sample times into ``out`` (rows) and returns the number of samples
+    written (fewer when the state stops being finite).  The classical RK4 step of
+    ``integrators.rk4_step``: its four stages and the last sample's evaluation are one loop
     around one call (each call site would inline and compile the airframe again)."""
     k1, k2, k3, k4, tmp, aux, aux_tmp = _scratch(x0)
     x = x0.copy()
@@ -161,13 +131,33 @@ def fly_block(x0, controls, P, K, mode, dt, n_steps, out):
     return n_steps + 1
 
 
-@kernel
-def fly_block_many(x0s, controls, P, Ks, mode, dt, n_steps, out):
-    """:func:`fly_block` for each row of ``x0s`` and ``Ks``."""
-    n_ok = n_steps + 1
-    for j in range(x0s.shape[0]):
-        n_ok = min(n_ok, fly_block(x0s[j], controls, P, Ks[j], mode, dt, n_steps, out[j]))
-    return n_ok
+@kernel(parallel=True)
+def fly_sensitivities(x0, controls, controls_c, P, K, mode, dt, n_steps, kind, index, dest,
+                      out_idx, h, out, S):
+    """:func:`fly_block` from ``x0`` into ``out`` (real) and, for each entry j of ``kind``,
+    the complex-step trajectory with ``x0[index[j]]`` (kind 0) or ``K[index[j]]`` (kind 1)
+    perturbed by i h: ``S[k, m, dest[j]]`` = Im y_out_idx[m](t_k) / h, the exact
+    sensitivity.  The trajectories run in parallel over numba's threads (the real one first,
+    in the first thread's share).  Returns the fewest samples any trajectory wrote."""
+    n_par = kind.shape[0]
+    done = np.empty(n_par + 1, dtype=np.int64)
+    for j in prange(n_par + 1):
+        if j == 0:
+            done[0] = fly_block(x0, controls, P, K, mode, dt, n_steps, out)
+        else:
+            i = np.int64(j) - 1            # prange's index is unsigned
+            xc = x0.astype(np.complex128)
+            kc = K.astype(np.complex128)
+            if kind[i] == 0:
+                xc[index[i]] += h * 1j
+            else:
+                kc[index[i]] += h * 1j
+            yc = np.empty((n_steps + 1, N_MODEL_OUTPUTS), dtype=np.complex128)
+            done[j] = fly_block(xc, controls_c, P, kc, mode, dt, n_steps, yc)
+            for k in range(n_steps + 1):
+                for m in range(out_idx.shape[0]):
+                    S[k, m, dest[i]] = yc[k, out_idx[m]].imag / h
+    return done.min()
 
 
 # ---------------------------------------------------------------------------------------
@@ -264,7 +254,7 @@ def fly_kinematics_many(x0s, inputs, mid, bs, g, dt, r_a, r_nb, out):
 # Explicit linear model xdot = A x + B u, y = C x + G u (G folds H and D), by RK4.
 @kernel
 def fly_linear(A, B, C, G, x0, controls, dt, n_steps, out):
-    """RK4 of xdot = A x + B u from ``x0`` (controls as :func:`fly`); ``out`` rows are
+    """RK4 of xdot = A x + B u from ``x0`` (controls as :func:`fly_block`); ``out`` rows are
     y = C x + G u at the n_steps + 1 samples."""
     n = x0.shape[0]
     x = x0.copy()

@@ -10,8 +10,6 @@ is checked (times strictly increasing, no NaN unless dropped) and resampled to o
 
 from __future__ import annotations
 
-import csv
-import json
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -189,37 +187,12 @@ def _factor(unit: str, si: str, column: str, path) -> float:
 
 
 def _read_csv(path: Path):
-    import io
-    from ..userfiles import read_user_text
-    rows = list(csv.reader(io.StringIO(read_user_text(path, what="flight data CSV"),
-                                       newline="")))
-    if len(rows) < 2:
-        raise InputError("flight data CSV needs a header row and data rows", file=str(path))
-    names, units = [], {}
-    for h in rows[0]:
-        name, _, unit = h.partition("[")
-        names.append(name.strip())
-        if unit:
-            units[name.strip()] = unit.rstrip("] ").strip()
-    sidecar = path.with_suffix(".json")
-    if sidecar.exists():
-        try:
-            meta = json.loads(sidecar.read_text())
-            units.update({c["name"]: c.get("unit", "") for c in meta.get("columns", [])})
-        except (ValueError, KeyError, TypeError) as exc:
-            raise InputError(f"unreadable units sidecar: {exc}", file=str(sidecar)) from None
-    data = []
-    for n, row in enumerate(rows[1:], start=2):
-        if not row or all(not c.strip() for c in row):
-            continue
-        if len(row) != len(names):
-            raise InputError(f"row has {len(row)} values, the header has {len(names)}",
-                             file=str(path), line=n)
-        try:
-            data.append([float(c) if c.strip() else np.nan for c in row])
-        except ValueError:
-            raise InputError(f"non-numeric value in row {row}", file=str(path), line=n) from None
-    arr = np.array(data, dtype=float).reshape(-1, len(names))
+    from ..userfiles import UserCsv
+    table = UserCsv(path, what="flight data CSV")
+    names = table.names
+    units = {n: u for n, u in zip(names, table.units) if u}
+    units.update(table.sidecar_units())
+    arr = table.values(blank=np.nan)
     return names, units, {name: arr[:, j] for j, name in enumerate(names)}
 
 

@@ -19,12 +19,12 @@ and the kinematic model of :mod:`.consistency`.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
-from ..aero.derivatives import (COEFFICIENT_KEYS, COEFS, K_C0, K_CDCL2, K_D, K_DAD, K_DBD,
-                                NV, VARIABLES, DerivativeModel)
+from ..aero.derivatives import (COEFFICIENT_KEYS, COEFS, K_ALPHA_REF, K_C0, K_CDCL2, K_D,
+                                K_DAD, K_DBD, NV, VARIABLES, DerivativeModel)
 from ..atmosphere import G0
 from ..dynamics import eom
 from ..dynamics.plant import Plant
@@ -175,9 +175,18 @@ class NonlinearModel(FittedChannels):
         self.mode = _kernels.MODE_DERIVATIVES
         if any(p.kind == "delta" for p in self.parameters):
             self.mode = _kernels.MODE_INCREMENTS
-            x = self.x0[0]
-            self.increments = DerivativeModel(
-                alpha_ref=float(np.arctan2(x[2], x[0]))).kernel_params()
+            self.increments = self._increment_model().kernel_params()
+
+    def _increment_model(self) -> DerivativeModel:
+        """The (zero) increments the delta.* parameters are entries of: in the frames and
+        about the reference angle of attack of the file's own [aero.increments], so that the
+        estimates add to them entry by entry; without one, about the first maneuver's
+        initial angle of attack."""
+        base = self.aircraft.aero_increments
+        if base is not None:
+            return DerivativeModel(alpha_ref=base.alpha_ref, moment_axes=base.moment_axes)
+        x = self.x0[0]
+        return DerivativeModel(alpha_ref=float(np.arctan2(x[2], x[0])))
 
     def _parameters(self, free) -> list[Parameter]:
         params = []
@@ -257,24 +266,27 @@ class NonlinearModel(FittedChannels):
 
     def evaluate(self, theta, sensitivities: bool = True):
         P, block, x0s, bias = self._setup(theta)
+        mode = self.mode if block is not None else _kernels.MODE_MODEL
+        K = block if block is not None else np.zeros(1)
         outputs, sens = [], []
         for m, data in enumerate(self.maneuvers):
-            n_steps = data.n - 1
             full = np.empty((data.n, _kernels.N_MODEL_OUTPUTS))
-            if self.mode == _kernels.MODE_INCREMENTS:
-                done = _kernels.fly_block(x0s[m], self.controls[m], P, block, self.mode,
-                                          data.dt, n_steps, full)
+            if sensitivities:
+                S, done = self._sensitivities(m, P, K, mode, x0s[m], full)
+                sens.append(S)
             else:
-                done = _kernels.fly(x0s[m], self.controls[m], P, data.dt, n_steps, full)
+                done = _kernels.fly_block(x0s[m], self.controls[m], P, K, mode, data.dt,
+                                          data.n - 1, full)
             if done < data.n:
                 raise InputError(f"{data.source}: the model diverged at t = "
                                  f"{data.time[done - 1]:.6g} s with these parameter values")
             outputs.append(full[:, self.out_idx] + bias)
-            if sensitivities:
-                sens.append(self._sensitivities(m, P, block, x0s[m]))
         return outputs, sens
 
-    def _sensitivities(self, m, P, block, x0):
+    def _sensitivities(self, m, P, K, mode, x0, full):
+        """The outputs of maneuver ``m`` into ``full`` and their sensitivities (N x ny x np):
+        one complex-step trajectory per free coefficient or initial state of this maneuver,
+        all in one parallel kernel call with the nominal run; a bias's are ones."""
         data = self.maneuvers[m]
         cols = [j for j, p in enumerate(self.parameters)
                 if p.kind in ("aero", "delta") or (p.kind == "init" and p.maneuver == m)]
@@ -282,27 +294,15 @@ class NonlinearModel(FittedChannels):
         for j, p in enumerate(self.parameters):
             if p.kind == "bias":
                 S[:, p.index, j] = 1.0
-        if not cols:
-            return S
-        x0s = np.tile(x0.astype(complex), (len(cols), 1))
-        out = np.empty((len(cols), data.n, _kernels.N_MODEL_OUTPUTS), dtype=complex)
-        if block is not None:
-            Ks = np.tile(block.astype(complex), (len(cols), 1))
-            for row, j in enumerate(cols):
-                p = self.parameters[j]
-                if p.kind == "init":
-                    x0s[row, p.index] += COMPLEX_STEP * 1j
-                else:
-                    Ks[row, p.index] += COMPLEX_STEP * 1j
-            _kernels.fly_block_many(x0s, self.controls_c[m], P, Ks, self.mode, data.dt,
-                                    data.n - 1, out)
-        else:
-            for row, j in enumerate(cols):
-                x0s[row, self.parameters[j].index] += COMPLEX_STEP * 1j
-            _kernels.fly_many(x0s, self.controls_c[m], P, data.dt, data.n - 1, out)
-        for row, j in enumerate(cols):
-            S[:, :, j] = out[row][:, self.out_idx].imag / COMPLEX_STEP
-        return S
+        kind = np.array([0 if self.parameters[j].kind == "init" else 1 for j in cols],
+                        dtype=np.int64)
+        index = np.array([self.parameters[j].index for j in cols], dtype=np.int64)
+        done = _kernels.fly_sensitivities(x0, self.controls[m], self.controls_c[m], P, K, mode,
+                                          data.dt, data.n - 1, kind, index,
+                                          np.array(cols, dtype=np.int64), self.out_idx,
+                                          COMPLEX_STEP, full, S)
+        return S, done
+
 
 def _noise_covariance(residuals, measured) -> np.ndarray:
     """Diagonal R by relaxation, floored at (1e-13 rms(z))^2 so noise-free data stay
@@ -410,5 +410,9 @@ def output_error(aircraft, data, free, *, outputs=None, hold: str = "linear",
         outputs = [c for c in DEFAULT_OUTPUTS if all(m.has(c) for m in maneuvers)]
     model = NonlinearModel(aircraft, maneuvers, free, outputs=outputs, hold=hold,
                            gravity=gravity)
-    return gauss_newton(model, max_iterations=max_iterations, tolerance=tolerance,
-                        colored=colored)
+    est = gauss_newton(model, max_iterations=max_iterations, tolerance=tolerance,
+                       colored=colored)
+    if model.mode == _kernels.MODE_INCREMENTS:    # what the identified file refers them to
+        alpha_ref = float(model.increments[K_ALPHA_REF])
+        est = replace(est, metadata={**est.metadata, "increments_reference_alpha": alpha_ref})
+    return est

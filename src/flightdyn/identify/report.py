@@ -3,6 +3,7 @@ and each standard error recorded beside it), the report JSON, and the figures.""
 
 from __future__ import annotations
 
+import json
 import math
 import re
 from pathlib import Path
@@ -14,6 +15,7 @@ from ..aircraft.loader import read_toml
 from ..aircraft.schema import key_lines
 from ..errors import InputError
 from ..linear.derivatives import FORCES, KEYS, VARIABLES, angle_gradient, prime, unprime
+from .output_error import INCREMENT
 from .result import Estimate
 
 _ANGLE_VARIABLES = ("alpha", "beta", "da", "de", "dr")
@@ -35,9 +37,10 @@ def _file_factor(aero_table: dict, key: str) -> float:
     return factor
 
 
-def _substitute(path, text: str, table: str, entries) -> str:
+def _substitute(path, text: str, table: str, entries, exact: bool = False) -> str:
     """``text`` with each ``(key, value, note, old value)`` of ``entries`` written into
-    ``[table]`` (12 significant digits): the key's line replaced (indent kept) as
+    ``[table]`` (12 significant digits, or every digit when ``exact``): the key's line
+    replaced (indent kept) as
     ``key = value    # note (was <old>)``, keys the file did not list added at the table's
     end; every other line kept as it was."""
     lines = text.splitlines()
@@ -50,7 +53,8 @@ def _substitute(path, text: str, table: str, entries) -> str:
     while end > header + 1 and not lines[end - 1].strip():
         end -= 1
     added = []
-    for key, value, note, was in entries:
+    for key, number, note, was in entries:
+        value = repr(number) if exact else f"{number:.12g}"
         line_no = where.get(f"{table}.{key}")
         if line_no is not None and line_no - 1 <= header:
             raise InputError(f"'{key}' of [{table}] is not on a line of its own; the "
@@ -58,9 +62,9 @@ def _substitute(path, text: str, table: str, entries) -> str:
         if line_no is not None:
             old = lines[line_no - 1]
             indent = old[:len(old) - len(old.lstrip())]
-            lines[line_no - 1] = f"{indent}{key} = {value:.12g}    {note} (was {was})"
+            lines[line_no - 1] = f"{indent}{key} = {value}    {note} (was {was})"
         else:
-            added.append(f"{key} = {value:.12g}    {note} (not in the input file)")
+            added.append(f"{key} = {value}    {note} (not in the input file)")
     lines[end:end] = added
     return "\n".join(lines) + "\n"
 
@@ -81,10 +85,45 @@ def identified_aircraft_text(path, estimate: Estimate) -> str:
         if name not in COEFFICIENT_KEYS:
             continue
         f = _file_factor(aero, name)
-        entries.append((name, float(value / f),
-                        f"# identified ({estimate.method}), std error {se / abs(f):.4g}",
+        entries.append((name, float(value * f),
+                        f"# identified ({estimate.method}), std error {se * abs(f):.4g}",
                         aero.get(name)))
     return _substitute(path, text, "aero", entries)
+
+
+INCREMENTS_TABLE = "aero.increments"
+
+
+def identified_increments_text(path, estimate: Estimate, reference_alpha: float) -> str:
+    """The text of aircraft file ``path`` with the ``delta.<coefficient>`` estimates written
+    as its ``[aero.increments]`` (docs/aircraft-format.md), each with its standard error
+    beside it: added to the entries of the file's own table (in its units and conventions;
+    ``reference_alpha`` is then that table's), or as a new table at the end of the file
+    about ``reference_alpha`` (rad, the angle of attack the estimates refer to).  Values
+    are written to the last digit, so the identified file flies the identified model."""
+    data, text = read_toml(path, what="aircraft file")
+    aero = data.get("aero")
+    if not isinstance(aero, dict):
+        raise InputError("an identified aircraft file needs an [aero] table", file=str(path))
+    given = aero.get("increments")
+    note = f"# identified ({estimate.method}), std error "
+    entries = []
+    for name, value, se in zip(estimate.names, estimate.values, estimate.std_errors):
+        if not name.startswith(INCREMENT):
+            continue
+        key = name[len(INCREMENT):]
+        f = _file_factor(given or {}, key)
+        old = (given or {}).get(key)
+        entries.append((key, float((old or 0.0) + value * f), f"{note}{se * abs(f):.4g}", old))
+    if given is not None:
+        return _substitute(path, text, INCREMENTS_TABLE, entries, exact=True)
+    lines = [text.rstrip("\n"), "",
+             f"[{INCREMENTS_TABLE}]    # identified ({estimate.method}): added to the "
+             "[aero] model's coefficients",
+             f"reference_alpha = {float(reference_alpha)!r}    # rad: the angle of attack "
+             "the increments refer to"]
+    lines += [f"{key} = {value!r}    {note_text}" for key, value, note_text, _ in entries]
+    return "\n".join(lines) + "\n"
 
 
 # Velocity columns whose effect a velocity-form file may state as a flow-angle derivative.
@@ -199,22 +238,59 @@ def identified_linear_text(path, estimate: Estimate) -> str:
     return _substitute(path, text, "linear_model.derivatives", entries)
 
 
+def _rebase_files(text: str, source, dest_dir) -> str:
+    """``text`` (aircraft file ``source`` with estimates substituted) with every string
+    value that names a file relative to ``source``'s folder (table CSVs, DAVE-ML files, an
+    AVL geometry) written as that file's absolute path, so the file written into
+    ``dest_dir`` reads the same files; ``text`` itself when the folder is the same."""
+    source_dir = Path(source).resolve().parent
+    if source_dir == Path(dest_dir).resolve():
+        return text
+    data, _ = read_toml(source, what="aircraft file")
+    where = key_lines(text)
+    lines = text.splitlines()
+
+    def rebase(value, dotted):
+        if isinstance(value, dict):
+            for key, item in value.items():
+                rebase(item, f"{dotted}.{key}" if dotted else key)
+        elif isinstance(value, list):
+            for item in value:
+                rebase(item, dotted)
+        elif (isinstance(value, str) and value and not Path(value).is_absolute()
+              and (source_dir / value).is_file() and dotted in where):
+            new = json.dumps(str((source_dir / value).resolve()))
+            for n in range(where[dotted] - 1, len(lines)):
+                for quoted in (json.dumps(value), f"'{value}'"):
+                    if quoted in lines[n]:
+                        lines[n] = lines[n].replace(quoted, new, 1)
+                        return
+
+    rebase(data, "")
+    return "\n".join(lines) + "\n"
+
+
 def write_results(out_dir, estimate: Estimate, *, aircraft_path=None, plots: bool = True,
                   stem: str = "identified") -> list[Path]:
     """Write ``report.json``, the identified aircraft file (when ``aircraft_path`` is given
-    and an aero coefficient of its derivative model, or a derivative of its
-    ``[linear_model]``, was estimated) and the figures (``fit.png``,
-    ``residuals.png``, ``estimates.png``) into ``out_dir``; each file appears whole or not
-    at all.  Returns the paths written."""
+    and an aero coefficient of its derivative model, an increment ``delta.<coefficient>``
+    of another model, or a derivative of its ``[linear_model]`` was estimated) and the
+    figures (``fit.png``, ``residuals.png``, ``estimates.png``) into ``out_dir``; each file
+    appears whole or not at all.  Returns the paths written."""
     from ..io.files import write_json, write_text
     out = Path(out_dir)
     written = [write_json(out / "report.json", estimate.as_dict())]
-    if aircraft_path is not None and any(n in COEFFICIENT_KEYS for n in estimate.names):
-        written.append(write_text(out / f"{stem}.toml",
-                                  identified_aircraft_text(aircraft_path, estimate)))
+    increments = estimate.metadata.get("increments_reference_alpha")
+    text = None
+    if aircraft_path is not None and increments is not None:
+        text = identified_increments_text(aircraft_path, estimate, increments)
+    elif aircraft_path is not None and any(n in COEFFICIENT_KEYS for n in estimate.names):
+        text = identified_aircraft_text(aircraft_path, estimate)
     elif aircraft_path is not None and any(n in KEYS for n in estimate.names):
+        text = identified_linear_text(aircraft_path, estimate)
+    if text is not None:
         written.append(write_text(out / f"{stem}.toml",
-                                  identified_linear_text(aircraft_path, estimate)))
+                                  _rebase_files(text, aircraft_path, out)))
     if plots:
         from ..io.identify_plots import plot_estimates, plot_fit, plot_residuals
         written += [plot_fit(estimate, out / "fit.png"),

@@ -44,7 +44,7 @@ def _source_hash() -> str:
         text = path.read_bytes()
         rel = path.relative_to(_PACKAGE)
         if (b"@kernel" in text or rel.parts[0] in core
-                or rel.name in ("_jit.py", "atmosphere.py")):
+                or rel.name in ("_jit.py", "atmosphere.py", "complex_step.py")):
             digest.update(path.relative_to(_PACKAGE).as_posix().encode())
             digest.update(text)
     return digest.hexdigest()[:16]

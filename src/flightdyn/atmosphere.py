@@ -15,6 +15,7 @@ from __future__ import annotations
 import numpy as np
 
 from ._jit import kernel
+from .complex_step import exp, power, sqrt
 
 
 T0 = 288.15          # K
@@ -107,14 +108,14 @@ def density_and_sound_speed(h):
     in the troposphere."""
     if h.real <= H_TROPO:
         temp = T0 + LAPSE * h
-        rho = RHO_SL * (temp * (1.0 / T0)) ** (EXP_P - 1.0)
+        rho = RHO_SL * power(temp * (1.0 / T0), EXP_P - 1.0)
     elif h.real <= 20000.0:
         temp = T_TROPO + 0.0 * h
-        rho = RHO_TROPO * np.exp(-G0 * (h - H_TROPO) / (R_AIR * T_TROPO))
+        rho = RHO_TROPO * exp(-G0 * (h - H_TROPO) / (R_AIR * T_TROPO))
     else:
         temp, press = upper_atmosphere(h)
         rho = press / (R_AIR * temp)
-    return rho, np.sqrt(GAMMA_AIR * R_AIR * temp)
+    return rho, sqrt(GAMMA_AIR * R_AIR * temp)
 
 
 @kernel
@@ -128,7 +129,7 @@ def density_and_sound_speed_offset(h, dt):
         temp = T_TROPO + 0.0 * h
     rho, _ = density_and_sound_speed(h)
     hot = temp + dt
-    return rho * temp / hot, np.sqrt(GAMMA_AIR * R_AIR * hot)
+    return rho * temp / hot, sqrt(GAMMA_AIR * R_AIR * hot)
 
 
 def isa_offset(h, dt):

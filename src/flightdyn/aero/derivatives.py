@@ -24,6 +24,7 @@ import numpy as np
 
 
 from .._jit import kernel
+from ..complex_step import sin_cos
 from .base import AXES_CODES, AeroCoefficients, AeroModel
 
 COEFS = ("CD", "CY", "CL", "Cl", "Cm", "Cn")
@@ -93,7 +94,7 @@ def derivative_coefficients(K, o, alpha, beta, vt, p, q, r, da, de, dr, b, cbar)
     """Kernel of :class:`DerivativeModel`: (value, d/d alphadot_hat, d/d betadot_hat),
     each (CD, CY, CL, Cl, Cm, Cn).  ``K[o:]`` holds the packed parameters."""
     if K[o + K_MOMENT_AXES] == 2.0:          # stability-axis roll and yaw rates
-        ca, sa = np.cos(alpha), np.sin(alpha)
+        sa, ca = sin_cos(alpha)
         p, r = p * ca + r * sa, r * ca - p * sa
     half_v = 2.0 * vt
     vref = K[o + K_VREF]

@@ -6,7 +6,9 @@ One time derivative is composed of stages, each a small function:
     (solving the implicit flow-angle-rate terms exactly) -> kinematics and navigation
 
 All kernels are complex-step safe (no abs, no atan2 on complex values, branches on the real
-part), so :mod:`flightdyn.linear` can differentiate them exactly.
+part), so :mod:`flightdyn.linear` can differentiate them exactly; their square roots, sines,
+powers and the like are those of :mod:`flightdyn.complex_step` (numpy's for real values,
+first-order forms for complex steps).
 
 Parameters travel as one float64 array ``P`` (layout below, built by
 :func:`flightdyn.dynamics.params.pack`); the aerodynamic model's data start at ``P_AERO``.
@@ -15,11 +17,10 @@ Parameters travel as one float64 array ``P`` (layout below, built by
 from __future__ import annotations
 
 import numpy as np
-from numba import types
-from numba.extending import overload
-
 
 from .._jit import kernel
+from ..complex_step import arcsin, power, reciprocal, sin_cos, sqrt
+from ..complex_step import atan2 as safe_atan2  # noqa: F401  (atan2 complex steps pass)
 from ..aero.derivatives import derivative_coefficients
 from ..aero.kernels import aero_coefficients
 from ..atmosphere import RHO0, density_and_sound_speed, density_and_sound_speed_offset
@@ -55,32 +56,13 @@ N_AUX = 25
 V_RATE_MIN = 0.01
 
 
-def safe_atan2(y, x):
-    """atan2 that complex steps can pass through (kernels only; see the overload below)."""
-    return np.arctan2(y, x)
-
-
-@overload(safe_atan2, jit_options={"cache": True})
-def _safe_atan2(y, x):
-    """Plain atan2 for real values; for complex (complex-step) values, atan(y/x) shifted by
-    the real-valued quadrant, which has the same derivative."""
-    if isinstance(y, types.Complex) or isinstance(x, types.Complex):
-        def impl(y, x):
-            base = np.arctan2(y.real, x.real)
-            if x.real == 0.0:
-                return base + 0.0 * y
-            return base + (np.arctan(y / x) - np.arctan(y.real / x.real))
-        return impl
-    return lambda y, x: np.arctan2(y, x)
-
-
 @kernel
 def air_angles(u, v, w):
     """(Vt, alpha, beta) from body velocities, inverse of (1)-(3)."""
-    vt = np.sqrt(u * u + v * v + w * w)
+    vt = sqrt(u * u + v * v + w * w)
     if vt.real == 0.0:                  # at rest: flow angles undefined, taken as zero
         return vt, 0.0 * vt, 0.0 * vt
-    return vt, safe_atan2(w, u), np.arcsin(v / vt)
+    return vt, safe_atan2(w, u), arcsin(v / vt)
 
 
 @kernel
@@ -178,9 +160,9 @@ def thrust(P, rho, vt, throttle):
         return daveml_thrust(P, int(P[P_PROPULSION]), rho, vt, throttle)
     t = P[P_TMAX] * throttle
     if P[P_RHO_EXP] != 0.0:
-        t = t * (rho / RHO0) ** P[P_RHO_EXP]
+        t = t * power(rho / RHO0, P[P_RHO_EXP])
     if P[P_V_EXP] != 0.0:
-        t = t * (vt / P[P_VREF_T]) ** P[P_V_EXP]
+        t = t * power(vt / P[P_VREF_T], P[P_V_EXP])
     return t
 
 
@@ -191,8 +173,7 @@ def the_air(x, ctrl, P):
     cos phi, sin theta, cos theta, sin psi, cos psi).  The wind is twelve zeros in still
     air, where ``P[P_AIR]`` is 0, so the still-air path computes exactly what it did before
     wind existed; the sines and cosines serve the kinematics too."""
-    trig = (np.sin(x[6]), np.cos(x[6]), np.sin(x[7]), np.cos(x[7]), np.sin(x[8]),
-            np.cos(x[8]))
+    trig = sin_cos(x[6]) + sin_cos(x[7]) + sin_cos(x[8])
     o = int(P[P_AIR])
     if o == 0:
         z = 0.0 * x[0] + 0.0            # +0.0 (never -0.0): x - z is exactly x
@@ -227,13 +208,13 @@ def flow_angle_trig(u, v, w, vt):
     """cos and sin of alpha and beta from (1)-(3) without trigonometric calls:
     cos alpha = u/sqrt(u^2 + w^2), sin alpha = w/sqrt(u^2 + w^2), cos beta =
     sqrt(u^2 + w^2)/Vt, sin beta = v/Vt (alpha = beta = 0 where :func:`air_angles` sets them)."""
-    uw = np.sqrt(u * u + w * w)
+    uw = sqrt(u * u + w * w)
     if vt.real == 0.0:
         return 1.0 + 0.0 * vt, 0.0 * vt, 1.0 + 0.0 * vt, 0.0 * vt
-    inv_vt = 1.0 / vt
+    inv_vt = reciprocal(vt)
     if uw.real == 0.0:                  # alpha = atan2(0, 0) = 0, beta = +-90 deg
         return 1.0 + 0.0 * vt, 0.0 * vt, uw * inv_vt, v * inv_vt
-    inv_uw = 1.0 / uw
+    inv_uw = reciprocal(uw)
     return u * inv_uw, w * inv_uw, uw * inv_vt, v * inv_vt
 
 
@@ -325,7 +306,7 @@ def _motion(x, ctrl, P, air, vt, rho, qbar, mach, alpha, beta, c0, c_ad, c_bd, x
     l_mom, m_mom, n_mom = aero_moments(qbar, s, b, cbar, c0, c_ad, c_bd, ad_hat, bd_hat)
     pdot, qdot, rdot = rotational_accelerations(P, p, q, r, l_mom, m_mom, n_mom)
     # Stage 6: attitude kinematics (22)-(24) and navigation (25)-(27), hdot = -z_E dot.
-    inv_cth = 1.0 / cth
+    inv_cth = reciprocal(cth)
     qr_sc = q * sph + r * cph
     phidot = p + sth * inv_cth * qr_sc
     thetadot = q * cph - r * sph
@@ -378,9 +359,9 @@ def flow_angle_rates(u, v, w, vt, ud0, vd0, wd0, ka, kb, c_ad, c_bd, b, cbar):
     uw2 = u * u + w * w
     alphadot, betadot = 0.0 * vt, 0.0 * vt
     if vt.real > V_RATE_MIN and uw2.real > 0.0:
-        inv_uw2 = 1.0 / uw2
+        inv_uw2 = reciprocal(uw2)
         ax_, az_ = -w * inv_uw2, u * inv_uw2
-        inv_den = 1.0 / (vt * vt * np.sqrt(uw2))
+        inv_den = reciprocal(vt * vt * sqrt(uw2))
         bx_, by_, bz_ = -v * u * inv_den, (vt * vt - v * v) * inv_den, -v * w * inv_den
         a0 = ax_ * ud0 + az_ * wd0
         b0 = bx_ * ud0 + by_ * vd0 + bz_ * wd0
@@ -390,7 +371,7 @@ def flow_angle_rates(u, v, w, vt, ud0, vd0, wd0, ka, kb, c_ad, c_bd, b, cbar):
         bb = kb * (bx_ * c_bd[0] + by_ * c_bd[1] + bz_ * c_bd[2])
         # (1 - aa) ad - ab bd = a0 ;  -ba ad + (1 - bb) bd = b0
         det = (1.0 - aa) * (1.0 - bb) - ab * ba
-        inv_det = 1.0 / det
+        inv_det = reciprocal(det)
         alphadot = (a0 * (1.0 - bb) + ab * b0) * inv_det
         betadot = ((1.0 - aa) * b0 + ba * a0) * inv_det
         half_inv_vt = 0.5 / vt

@@ -14,6 +14,7 @@ from numba import prange
 
 from .._jit import kernel
 from ..aero.derivatives import derivative_coefficients
+from ..complex_step import arcsin, sin_cos, sqrt
 from ..dynamics import eom
 from ..dynamics.state import N_STATE
 
@@ -37,9 +38,9 @@ def _sensor_outputs(x, xdot, aux, P, y):
     u_nb = x[0] + q * zn - r * yn
     v_nb = x[1] + r * xn - p * zn
     w_nb = x[2] + p * yn - q * xn
-    vt_nb = np.sqrt(u_nb * u_nb + v_nb * v_nb + w_nb * w_nb)
+    vt_nb = sqrt(u_nb * u_nb + v_nb * v_nb + w_nb * w_nb)
     y[15] = eom.safe_atan2(w_nb, u_nb)
-    y[16] = np.arcsin(v_nb / vt_nb)
+    y[16] = arcsin(v_nb / vt_nb)
     y[17], y[18] = aux[eom.A_ALPHADOT], aux[eom.A_BETADOT]
     xa, ya, za = P[eom.P_XA], P[eom.P_YA], P[eom.P_ZA]
     pd, qd, rd = xdot[3], xdot[4], xdot[5]
@@ -173,7 +174,8 @@ def _kinematics(x, f, w, g, xdot):
     """(4)-(6) with the specific force f given, (22)-(24) and hdot of (27)."""
     u, v, wv, phi, theta = x[0], x[1], x[2], x[3], x[4]
     p, q, r = w[0], w[1], w[2]
-    sth, cth, sph, cph = np.sin(theta), np.cos(theta), np.sin(phi), np.cos(phi)
+    sth, cth = sin_cos(theta)
+    sph, cph = sin_cos(phi)
     xdot[0] = r * v - q * wv - g * sth + f[0]
     xdot[1] = p * wv - r * u + g * cth * sph + f[1]
     xdot[2] = q * u - p * v + g * cth * cph + f[2]
@@ -236,11 +238,11 @@ def _kin_outputs(x, w, b, r_nb, y):
     u_nb = x[0] + q * zn - r * yn
     v_nb = x[1] + r * xn - p * zn
     w_nb = x[2] + p * yn - q * xn
-    vt_nb = np.sqrt(u_nb * u_nb + v_nb * v_nb + w_nb * w_nb)
-    vt = np.sqrt(x[0] * x[0] + x[1] * x[1] + x[2] * x[2])
+    vt_nb = sqrt(u_nb * u_nb + v_nb * v_nb + w_nb * w_nb)
+    vt = sqrt(x[0] * x[0] + x[1] * x[1] + x[2] * x[2])
     y[0] = vt + b[B_VT]
     y[1] = (1.0 + b[K_ALPHA]) * eom.safe_atan2(w_nb, u_nb) + b[B_ALPHA]
-    y[2] = (1.0 + b[K_BETA]) * np.arcsin(v_nb / vt_nb) + b[B_BETA]
+    y[2] = (1.0 + b[K_BETA]) * arcsin(v_nb / vt_nb) + b[B_BETA]
     y[3], y[4], y[5], y[6] = x[3], x[4], x[5], x[6]
 
 

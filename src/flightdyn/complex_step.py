@@ -7,7 +7,9 @@ the first-order form f(a) + i b f'(a): what the complex function returns at such
 rounding (the neglected terms are O(b^2) relative), for one or two real function calls
 instead of the several of the complex function (numba's complex sine alone calls sin, cos,
 sinh and cosh).  Only for complex steps: not for complex numbers with finite imaginary
-parts.  Used by the ``@kernel`` functions of the equations of motion, the atmosphere and
+parts.  The overloads are not cached themselves (numba would cache them beside the source,
+outside flightdyn's kernel cache, ``_jit.py``): they compile into the cached kernels that
+call them.  Used by the ``@kernel`` functions of the equations of motion, the atmosphere and
 the identification kernels (docs/performance.md, Identification).
 """
 
@@ -53,7 +55,7 @@ def atan2(y, x):
     return np.arctan2(y, x)
 
 
-@overload(sin_cos, jit_options={"cache": True})
+@overload(sin_cos)
 def _sin_cos(x):
     if _complex(x):
         def impl(x):
@@ -63,7 +65,7 @@ def _sin_cos(x):
     return lambda x: (np.sin(x), np.cos(x))
 
 
-@overload(sqrt, jit_options={"cache": True})
+@overload(sqrt)
 def _sqrt(x):
     if _complex(x):
         def impl(x):
@@ -73,7 +75,7 @@ def _sqrt(x):
     return lambda x: np.sqrt(x)
 
 
-@overload(arcsin, jit_options={"cache": True})
+@overload(arcsin)
 def _arcsin(x):
     if _complex(x):
         def impl(x):
@@ -83,7 +85,7 @@ def _arcsin(x):
     return lambda x: np.arcsin(x)
 
 
-@overload(exp, jit_options={"cache": True})
+@overload(exp)
 def _exp(x):
     if _complex(x):
         def impl(x):
@@ -93,7 +95,7 @@ def _exp(x):
     return lambda x: np.exp(x)
 
 
-@overload(power, jit_options={"cache": True})
+@overload(power)
 def _power(x, p):
     if _complex(x) and not _complex(p):
         def impl(x, p):
@@ -103,7 +105,7 @@ def _power(x, p):
     return lambda x, p: x ** p
 
 
-@overload(reciprocal, jit_options={"cache": True})
+@overload(reciprocal)
 def _reciprocal(x):
     if _complex(x):
         def impl(x):
@@ -113,7 +115,7 @@ def _reciprocal(x):
     return lambda x: 1.0 / x
 
 
-@overload(atan2, jit_options={"cache": True})
+@overload(atan2)
 def _atan2(y, x):
     """For complex values: atan2 of the real parts, and the derivative
     (x dy - y dx)/(x^2 + y^2) (zero where both real parts are)."""

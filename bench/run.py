@@ -32,6 +32,7 @@ to the targets of docs/performance.md:
     python bench/run.py [--quick] [--json out/bench/results.json] [--no-jsbsim]
     python bench/run.py --identify-only
     python bench/run.py --only startup,compile,threads       # just these parts
+    python bench/run.py --only turbulence [--quick]          # the turbulence cost alone
 
 A script, not a test: it asserts nothing.  The machine may be shared; the load average at
 the start is printed with the results, and every rate is the best of several repeats.
@@ -155,7 +156,10 @@ def batch_rates(sizes, aircraft_steps: float, repeats: int) -> dict:
 def turbulence_cost(n: int, steps: int, repeats: int) -> dict:
     """Batch aircraft-steps/s of N Navions in still air and in moderate Dryden turbulence
     with p_g, q_g, r_g (each aircraft its own seed), alternating the two so that a shared
-    machine's load falls on both alike (target: turbulence costs at most 20 %)."""
+    machine's load falls on both alike (target: turbulence costs at most 20 %).  Each rate
+    is the best of ``repeats``, by the wall clock (the target's measure) and by the
+    process's CPU time (all threads), which other processes' load on the machine does not
+    inflate; the load average before and after says how busy the machine was."""
     import numba
     import flightdyn as fd
     from flightdyn.campaign.inputs import build_inputs
@@ -180,16 +184,41 @@ def turbulence_cost(n: int, steps: int, repeats: int) -> dict:
         m = P.shape[0]
         batch.run_batch(P, x0[:m], c[:m], inputs[m, k], dt=0.01, n_steps=k,
                         lower=ac.limits.lower, upper=ac.limits.upper, track=track)
+
+    def timed(P):
+        t0, c0 = time.perf_counter(), time.process_time()
+        go(P, steps)
+        return time.perf_counter() - t0, time.process_time() - c0
     go(still[:1], 2)
     go(turbulent[:1], 2)
+    load_before = os.getloadavg()[0]
     t_still, t_turb = [], []
     for _ in range(repeats):
-        t_still.append(best_of(lambda: go(still, steps), 1)[0])
-        t_turb.append(best_of(lambda: go(turbulent, steps), 1)[0])
-    rate_still, rate_turb = n * steps / min(t_still), n * steps / min(t_turb)
-    return {"n": n, "steps": steps, "threads": numba.get_num_threads(),
+        t_still.append(timed(still))
+        t_turb.append(timed(turbulent))
+    rate_still, rate_turb = (n * steps / min(t[0] for t in ts) for ts in (t_still, t_turb))
+    cpu_still, cpu_turb = (n * steps / min(t[1] for t in ts) for ts in (t_still, t_turb))
+    return {"n": n, "steps": steps, "repeats": repeats, "threads": numba.get_num_threads(),
             "still_air_steps_per_s": rate_still, "dryden_rotational_steps_per_s": rate_turb,
-            "cost": 1.0 - rate_turb / rate_still}
+            "cost": 1.0 - rate_turb / rate_still,
+            "still_air_steps_per_cpu_s": cpu_still, "dryden_rotational_steps_per_cpu_s": cpu_turb,
+            "cost_cpu": 1.0 - cpu_turb / cpu_still,
+            "loadavg_1min_before": load_before, "loadavg_1min_after": os.getloadavg()[0]}
+
+
+def turbulence_part(quick: bool) -> dict:
+    """:func:`turbulence_cost` at the sizes of ``make bench`` (N = 10,000 x 500, best of 5)."""
+    return turbulence_cost(2_000 if quick else 10_000, 200 if quick else 500, 3 if quick else 5)
+
+
+def _print_turbulence(tc: dict) -> None:
+    print(f"  turbulence (Dryden + p_g, q_g, r_g), N = {tc['n']:,}, {tc['steps']} steps, "
+          f"{tc['threads']} threads, best of {tc['repeats']}: still air "
+          f"{fmt_rate(tc['still_air_steps_per_s'])}, in turbulence "
+          f"{fmt_rate(tc['dryden_rotational_steps_per_s'])}: costs {100 * tc['cost']:.1f} % "
+          f"(target <= 20 %); per CPU second {fmt_rate(tc['still_air_steps_per_cpu_s'])} and "
+          f"{fmt_rate(tc['dryden_rotational_steps_per_cpu_s'])}: {100 * tc['cost_cpu']:.1f} %; "
+          f"load average {tc['loadavg_1min_before']:.2f} -> {tc['loadavg_1min_after']:.2f}")
 
 
 # Calls into the C math library per evaluation of eom.dynamics for a derivative-model
@@ -496,12 +525,8 @@ def _print_core(r: dict, js) -> None:
               f"{fmt_rate(run['aircraft_steps_per_s']):>12}  (median "
               f"{fmt_rate(run['aircraft_steps_per_s_median'])})  "
               f"{run['aircraft_steps_per_s'] / TARGETS['batch_steps_per_s']:.2f}x target")
-    tc = r.get("turbulence")
-    if tc:
-        print(f"  turbulence (Dryden + p_g, q_g, r_g), N = {tc['n']:,}, {tc['steps']} steps: "
-              f"still air {fmt_rate(tc['still_air_steps_per_s'])}, in turbulence "
-              f"{fmt_rate(tc['dryden_rotational_steps_per_s'])}: costs "
-              f"{100 * tc['cost']:.1f} % (target <= 20 %)")
+    if r.get("turbulence"):
+        _print_turbulence(r["turbulence"])
     lim = r["limit"]
     print(f"  libm per RK4 step: {lim['libm_calls_per_step']} calls = "
           f"{lim['libm_s_per_step'] * 1e9:.0f} ns -> scalar-libm bound "
@@ -552,6 +577,8 @@ def print_report(r: dict) -> None:
     print(line)
     if "single" in r:
         _print_core(r, js)
+    elif "turbulence" in r:
+        _print_turbulence(r["turbulence"])
     m = r.get("campaign")
     if m:
         print(f"campaign {m['n']:,} runs (summary only)  peak RSS {m['peak_rss_bytes'] / 2**20:.0f} "
@@ -603,7 +630,8 @@ def main(argv=None) -> int:
                     help="only the identification measures")
     ap.add_argument("--json", default=str(ROOT / "out" / "bench" / "results.json"))
     ap.add_argument("--only", default="", metavar="PARTS",
-                    help="run only these of startup, compile, threads (comma-separated)")
+                    help="run only these of startup, compile, threads, turbulence "
+                         "(comma-separated)")
     args = ap.parse_args(argv)
     quick = args.quick
     r = {"machine": f"{os.cpu_count()} CPUs, python {sys.version.split()[0]}",
@@ -618,7 +646,7 @@ def main(argv=None) -> int:
               f"{ident['equation_error_s_median'] * 1e3:.1f} ms median")
         return 0
     only = {p.strip() for p in args.only.split(",") if p.strip()}
-    unknown = only - {"startup", "compile", "threads"}
+    unknown = only - {"startup", "compile", "threads", "turbulence"}
     if unknown:
         ap.error(f"--only: unknown part(s) {', '.join(sorted(unknown))}")
     if only:
@@ -637,8 +665,7 @@ def main(argv=None) -> int:
     r["single"] = single_trajectory(100_000 if quick else 400_000, 3 if quick else 5)
     r["batch"] = batch_rates([1, 100, 10_000, 100_000], 2e6 if quick else 6e6,
                              2 if quick else 3)
-    r["turbulence"] = turbulence_cost(2_000 if quick else 10_000, 200 if quick else 500,
-                                      3 if quick else 5)
+    r["turbulence"] = turbulence_part(quick)
     costs = libm_costs()
     per_step = {k: 4 * v for k, v in LIBM_PER_EVAL.items()}
     libm_s = sum(costs[k] * v for k, v in per_step.items())
@@ -670,6 +697,8 @@ def main(argv=None) -> int:
 
 
 def _finish(r, parts, json_path, quick) -> int:
+    if "turbulence" in parts:
+        r["turbulence"] = turbulence_part(quick)
     if "startup" in parts:
         r["startup"] = startup(3 if quick else 5)
         if "cli_trim" not in r:

@@ -162,18 +162,14 @@ def time_varying(P, o):
 
 @kernel
 def filter_offsets(P, o):
-    """Offsets of (Phi_half, Gamma_half, Phi_step, Gamma_step, C, the column ranges) and of
-    the gusts.  The column ranges, [first, last + 1) of the nonzero columns of each row of
-    Phi (both), of Gamma (both), then of C, skip the filters' structural zeros (their
-    blocks)."""
+    """The forming filters' packed step (:func:`air_step`): (nz, number and offset of the
+    propagation entries, number and offset of the output entries, offset of the gusts)."""
     nz = int(P[o + W_NFILTER])
     a = o + W_HEADER + 2 * int(P[o + W_NTABLE])
-    b = a + nz * nz
-    c = b + nz * N_NOISE
-    d = c + nz * nz
-    e = d + nz * N_NOISE
-    r = e + 6 * nz
-    return nz, a, b, c, d, e, r, r + (4 * nz + 12 if nz > 0 else 0)
+    if nz == 0:
+        return 0, 0, a, 0, a, a
+    n_prop, n_out = int(P[a]), int(P[a + 1])
+    return nz, n_prop, a + 2, n_out, a + 2 + 4 * n_prop, a + 2 + 4 * n_prop + 3 * n_out
 
 
 @kernel
@@ -214,52 +210,49 @@ def _gusts_into(P, o, g0, t, d, c):
         d[c + D_RATE + axis + 3 * earth] += rate
 
 
-@kernel
-def _output(P, cm, rc, nz, z, d, c):
-    """d[c:c + 6] = C z (C at P[cm], its rows' column ranges at P[rc]), the rest zero."""
-    for j in range(6):
-        s = 0.0
-        if nz > 0:
-            for i in range(int(P[rc + 2 * j]), int(P[rc + 2 * j + 1])):
-                s += P[cm + j * nz + i] * z[i]
-        d[c + j] = s
-    for j in range(6, N_DIST):
-        d[c + j] = 0.0
-
-
 @kernel(inline="always")
 def air_step(P, o, z, k, dt, d0, dh, d1, zh, ze, c):
     """Disturbance vectors at t_k, t_k + dt/2 and t_(k+1) into d0, dh, d1 (from index c)
     and the forming filters' state z advanced to t_(k+1): zero-order-hold white noise over
-    the step (seeded by (seed, k)), propagated exactly (Phi, Gamma of the packed block)."""
-    nz, a, b, cc, dd, e, rp, g0 = filter_offsets(P, o)
-    rg = rp + 2 * nz                    # Gamma's column ranges, then C's
-    rc = rg + 2 * nz
+    the step (seeded by (seed, k)), propagated exactly (Phi, Gamma of the packed block).
+
+    ``z`` holds the nz filter states, then room for the step's N_NOISE noise values
+    (:func:`initial_filter_state`), so that Phi z + Gamma w is one sum over z; ``zh`` and
+    ``ze`` are scratch for nz values.  The packed entries (:mod:`.pack`) are the nonzero
+    ones of [Gamma Phi] and of C, each row's in column order, the rows interleaved: one
+    flat loop with independent accumulations, the same sums in the same order as the
+    row-by-row products (the terms left out are exactly zero)."""
+    nz, n_prop, pr, n_out, po, g0 = filter_offsets(P, o)
+    for j in range(N_DIST):
+        d0[c + j] = 0.0
+        dh[c + j] = 0.0
+        d1[c + j] = 0.0
     if nz > 0:
         seed = int(P[o + W_SEED])
-        w0, w1 = normal_pair(seed, 2 * k)
-        w2, w3 = normal_pair(seed, 2 * k + 1)
-        noise = (w0, w1, w2, w3)
+        z[nz], z[nz + 1] = normal_pair(seed, 2 * k)
+        z[nz + 2], z[nz + 3] = normal_pair(seed, 2 * k + 1)
         for i in range(nz):
-            sh = 0.0
-            se = 0.0
-            for m in range(int(P[rg + 2 * i]), int(P[rg + 2 * i + 1])):
-                sh += P[b + i * N_NOISE + m] * noise[m]
-                se += P[dd + i * N_NOISE + m] * noise[m]
-            for j in range(int(P[rp + 2 * i]), int(P[rp + 2 * i + 1])):
-                sh += P[a + i * nz + j] * z[j]
-                se += P[cc + i * nz + j] * z[j]
-            zh[i] = sh
-            ze[i] = se
-    _output(P, e, rc, nz, z, d0, c)
-    _output(P, e, rc, nz, zh, dh, c)
-    _output(P, e, rc, nz, ze, d1, c)
+            zh[i] = 0.0
+            ze[i] = 0.0
+        for m in range(n_prop):            # zh = Phi_half z + Gamma_half w, ze by dt
+            q = pr + 4 * m
+            i = int(P[q])
+            v = z[int(P[q + 1])]
+            zh[i] += P[q + 2] * v
+            ze[i] += P[q + 3] * v
+        for m in range(n_out):             # C z, C zh, C ze
+            q = po + 3 * m
+            j = c + int(P[q])
+            i = int(P[q + 1])
+            d0[j] += P[q + 2] * z[i]
+            dh[j] += P[q + 2] * zh[i]
+            d1[j] += P[q + 2] * ze[i]
+        for i in range(nz):
+            z[i] = ze[i]
     t = k * dt
     _gusts_into(P, o, g0, t, d0, c)
     _gusts_into(P, o, g0, t + 0.5 * dt, dh, c)
     _gusts_into(P, o, g0, t + dt, d1, c)
-    for i in range(nz):
-        z[i] = ze[i]
 
 
 @kernel
@@ -284,11 +277,12 @@ def disturbance_history(P, o, n_steps, dt, out):
 def initial_filter_state(P, o, nz):
     """The forming filters' state at t = 0, drawn from their stationary distribution
     (a square root of the covariance, packed after the gusts), so the record is stationary
-    from the start.  Uses the seed's stream at counters above 2^62, which no step reaches."""
-    z = np.zeros(max(nz, 1))
+    from the start, followed by room for one step's noise (:func:`air_step`).  Uses the
+    seed's stream at counters above 2^62, which no step reaches."""
     if nz == 0:
-        return z
-    g0 = filter_offsets(P, o)[7]
+        return np.zeros(1)
+    z = np.zeros(nz + N_NOISE)
+    g0 = filter_offsets(P, o)[5]
     chol = g0 + int(P[o + W_NGUST]) * GUST_FIELDS
     seed = int(P[o + W_SEED])
     xi = np.empty(nz + 1)

@@ -88,9 +88,7 @@ def air_block(air: Disturbances, *, speed: float, altitude: float, span: float,
         head[k.W_NFILTER] = f.n
         head[k.W_SEED] = air.turbulence.seed
         head[k.W_STEP] = dt
-        parts += [phi_h.ravel(), gam_h.ravel(), phi.ravel(), gam.ravel(), f.C.ravel(),
-                  _column_ranges((phi_h != 0.0) | (phi != 0.0)),
-                  _column_ranges((gam_h != 0.0) | (gam != 0.0)), _column_ranges(f.C != 0.0)]
+        parts.append(_filter_step(phi_h, gam_h, phi, gam, f.C))
         lam, vec = np.linalg.eigh(f.covariance())
         chol = (vec * np.sqrt(np.clip(lam, 0.0, None))).ravel()   # F F^T = X
     head[k.W_NGUST] = len(air.gusts)
@@ -103,12 +101,25 @@ def air_block(air: Disturbances, *, speed: float, altitude: float, span: float,
     return np.concatenate(parts)
 
 
-def _column_ranges(nonzero: np.ndarray) -> np.ndarray:
-    """[first, last + 1) of the nonzero columns of each row (0, 0 for an empty row), flat:
-    the kernels' loops over a filter matrix skip its structural zeros."""
-    out = np.zeros((nonzero.shape[0], 2))
-    for i, row in enumerate(nonzero):
-        cols = np.flatnonzero(row)
-        if cols.size:
-            out[i] = cols[0], cols[-1] + 1
-    return out.ravel()
+def _filter_step(phi_h, gam_h, phi, gam, C) -> np.ndarray:
+    """The packed step of the forming filters (:func:`kernels.air_step`): the numbers of
+    propagation and output entries, then the propagation entries (row, source,
+    [Gamma_half Phi_half] value, [Gamma Phi] value), source nz + m the noise input m and
+    j < nz the filter state j, then the output entries (output, state, C value).  Only
+    the nonzero entries, each row's in the order of the row-by-row sum (noise inputs,
+    then states), the rows interleaved (every row's first entry, then every row's second,
+    ...) so that consecutive entries accumulate into different rows."""
+    nz = phi.shape[0]
+    prop = [[(i, nz + m, gam_h[i, m], gam[i, m]) for m in range(gam.shape[1])
+             if gam_h[i, m] != 0.0 or gam[i, m] != 0.0]
+            + [(i, j, phi_h[i, j], phi[i, j]) for j in range(nz)
+               if phi_h[i, j] != 0.0 or phi[i, j] != 0.0] for i in range(nz)]
+    out = [[(j, i, C[j, i]) for i in range(nz) if C[j, i] != 0.0] for j in range(C.shape[0])]
+    prop, out = _interleaved(prop), _interleaved(out)
+    return np.concatenate([[len(prop), len(out)], np.ravel(prop), np.ravel(out)])
+
+
+def _interleaved(rows: list[list]) -> list:
+    """The entries of ``rows`` position by position: every row's first, then second, ..."""
+    width = max((len(r) for r in rows), default=0)
+    return [r[p] for p in range(width) for r in rows if len(r) > p]

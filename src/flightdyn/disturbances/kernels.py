@@ -152,7 +152,9 @@ def normal_pair(seed, counter):
 
 
 # ---------------------------------------------------------------------------------------
-# Forming filters and gusts, advanced once per integration step.
+# Forming filters and gusts, advanced once per integration step.  The kernels :func:`air_step`
+# calls are inlined into it: a compiled call costs a reference-count increment and decrement
+# of each array argument, which cost more than the gusts' arithmetic.
 
 @kernel
 def time_varying(P, o):
@@ -160,7 +162,7 @@ def time_varying(P, o):
     return o > 0 and (P[o + W_NFILTER] > 0.0 or P[o + W_NGUST] > 0.0)
 
 
-@kernel
+@kernel(inline="always")
 def filter_offsets(P, o):
     """The forming filters' packed step (:func:`air_step`): (nz, number and offset of the
     propagation entries, number and offset of the output entries, offset of the gusts)."""
@@ -172,7 +174,7 @@ def filter_offsets(P, o):
     return nz, n_prop, a + 2, n_out, a + 2 + 4 * n_prop, a + 2 + 4 * n_prop + 3 * n_out
 
 
-@kernel
+@kernel(inline="always")
 def gust_value(P, g, t, v0):
     """Speed of the discrete gust packed at P[g:g + GUST_FIELDS] at time t and its time
     rate: (value, rate)."""
@@ -196,7 +198,7 @@ def gust_value(P, g, t, v0):
     return 0.5 * amp * (1.0 - np.cos(np.pi * x / length)), 0.5 * amp * k * v0 * np.sin(k * x)
 
 
-@kernel
+@kernel(inline="always")
 def _gusts_into(P, o, g0, t, d, c):
     """Add the discrete gusts at time t and their rates to the disturbance vector
     d[c:c + N_DIST]."""
@@ -249,10 +251,11 @@ def air_step(P, o, z, k, dt, d0, dh, d1, zh, ze, c):
             d1[j] += P[q + 2] * ze[i]
         for i in range(nz):
             z[i] = ze[i]
-    t = k * dt
-    _gusts_into(P, o, g0, t, d0, c)
-    _gusts_into(P, o, g0, t + 0.5 * dt, dh, c)
-    _gusts_into(P, o, g0, t + dt, d1, c)
+    if P[o + W_NGUST] > 0.0:
+        t = k * dt
+        _gusts_into(P, o, g0, t, d0, c)
+        _gusts_into(P, o, g0, t + 0.5 * dt, dh, c)
+        _gusts_into(P, o, g0, t + dt, d1, c)
 
 
 @kernel

@@ -121,7 +121,10 @@ def density_and_sound_speed(h):
 def density_and_sound_speed_offset(h, dt):
     """:func:`density_and_sound_speed` on a non-standard day, ISA + ``dt`` (K): the pressure
     at altitude h is the standard one (h is the pressure altitude), the temperature is
-    T_ISA(h) + dt, so rho = p/(R T) = rho_ISA T_ISA/(T_ISA + dt) and a = sqrt(gamma R T)."""
+    T_ISA(h) + dt, so rho = p/(R T) = rho_ISA T_ISA/(T_ISA + dt) and a = sqrt(gamma R T).
+    With dt = 0 exactly the standard day (no division on the air data's path)."""
+    if dt == 0.0:
+        return density_and_sound_speed(h)
     if h.real <= H_TROPO:
         temp = T0 + LAPSE * h
     else:

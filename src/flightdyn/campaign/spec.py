@@ -275,9 +275,9 @@ def parse_campaign(data: dict, aircraft, *, file: str = "<dispersions>",
         raise run.error("inputs", "'inputs' must be a list of signal strings, e.g. "
                                   "[\"doublet:de:amp=2deg,start=1,width=1\"]")
     signals = []
-    for text in inputs:
+    for signal in inputs:
         try:
-            signals.append(parse_signal(text, commands))
+            signals.append(parse_signal(signal, commands))
         except InputError as exc:
             raise run.error("inputs", exc.reason) from None
     fields = {i + 1: input_fields(s) for i, s in enumerate(signals)}
@@ -511,6 +511,10 @@ def _dispersions(sec, params, signals, aircraft, commands=None, fcs=None):
     seen = set()
     for name, raw in _flatten(sec.data):
         if name not in params:
+            if fcs is not None and name.startswith("fcs."):
+                from .fcs import not_dispersible
+                raise _at(sec, name, f"unknown parameter '{name}'{closest(name, params)}: "
+                                     + not_dispersible(fcs, name))
             raise _at(sec, name, f"unknown parameter '{name}'{closest(name, params)}; see "
                                  "docs/montecarlo.md for the parameter names")
         if name in seen:

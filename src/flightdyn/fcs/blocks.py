@@ -120,13 +120,46 @@ def lti_matrices(block: Block):
     raise ValueError(t)
 
 
+# numeric parameters a block has when its file leaves them out (dispersions start there)
+DEFAULTS = {"lead_lag": {"gain": 1.0}, "washout": {"gain": 1.0}, "lag": {"gain": 1.0},
+            "notch": {"zeta_zero": 0.0, "zeta_pole": 0.7}, "pid": {"tau": 0.01},
+            "switch": {"threshold": 0.0}}
+
+
+def block_parameters(block: Block) -> dict:
+    """Every number of a block by its dispersion name: scalars ("gain", "tau", ...,
+    defaults included), elements of coefficient lists, pairs and matrices ("num[0]",
+    "limits[1]", "A[0,1]")."""
+    out = {}
+    params = {**DEFAULTS.get(block.type, {}), **block.params}
+    for key, value in params.items():
+        if key == "schedule":
+            continue
+        if isinstance(value, (int, float)) and not isinstance(value, bool):
+            out[key] = float(value)
+        elif isinstance(value, (tuple, list, np.ndarray)):
+            arr = np.asarray(value, dtype=float)
+            for index in np.ndindex(arr.shape):
+                out[f"{key}[{','.join(str(i) for i in index)}]"] = float(arr[index])
+    return out
+
+
 def rebuild_block(block: Block, attr: str, value: float) -> Block:
-    """The block with one numeric parameter changed (dispersions)."""
-    if attr == "sample_rate":
-        return replace(block, sample_rate=value)
-    if attr not in block.params or not isinstance(block.params[attr], (int, float)):
+    """The block with one numeric parameter changed (dispersions; names as
+    :func:`block_parameters`), checked as its file would be."""
+    from .model import indexed, with_element
+    if attr not in block_parameters(block):
         raise KeyError(f"block '{block.name}' has no numeric parameter '{attr}'")
-    return replace(block, params={**block.params, attr: value})
+    base, index = indexed(attr)
+    params = {**DEFAULTS.get(block.type, {}), **block.params}
+    params[base] = with_element(params[base], index, value) if index else value
+    if base in ("limits", "band") and not params[base][0] < params[base][1]:
+        raise InputError(f"block '{block.name}': {attr} = {value:.6g} puts the lower "
+                         f"{base} at or above the upper")
+    if base == "breakpoints" and np.any(np.diff(params[base]) <= 0):
+        raise InputError(f"block '{block.name}': {attr} = {value:.6g}: breakpoints must "
+                         "increase")
+    return replace(block, params=params)
 
 
 def period_steps(rate: float, dt: float, where: Where, what: str) -> int:
@@ -145,12 +178,19 @@ def lower_block(block: Block, dt: float) -> list[OpSpec]:
     """The primitive operations of one block (the last one writes the block's signal)."""
     t, p, name, w = block.type, block.params, block.name, block.where
     first = block.inputs[0][0] if block.inputs else None
+    sign = block.inputs[0][1] if block.inputs and t not in ("sum", "product", "switch") else 1.0
+    if sign != 1.0 and t not in ("gain", "lti", "lead_lag", "washout", "lag", "notch"):
+        raise InputError(f"block '{name}' ({t}): a negated input (\"-{first}\") is for gain "
+                         "and linear blocks only; negate it in a gain or sum block",
+                         file=w.file, key=f"{w.key}.input" if w.key else None,
+                         line=w.at("input"))
     if t == "gain":
-        if "schedule" in p:
+        if "schedule" in p:         # the scheduled gain, times the input's sign and "gain"
             s = p["schedule"]
             k_sig = f"{name}_gain"
+            values = [sign * p.get("gain", 1.0) * v for v in s["values"]]
             return [OpSpec(K.OP_TABLE, k_sig, a=s["by"], count=len(s["breakpoints"]),
-                           params=list(s["breakpoints"]) + list(s["values"]), feed=(s["by"],),
+                           params=list(s["breakpoints"]) + values, feed=(s["by"],),
                            label=name, where=w),
                     OpSpec(K.OP_PRODUCT, name, a=first, b=k_sig, feed=(first, k_sig),
                            label=name, where=w)]
@@ -166,6 +206,7 @@ def lower_block(block: Block, dt: float) -> list[OpSpec]:
                        feed=(block.inputs[0][0], block.inputs[1][0]), label=name, where=w)]
     if t in ("lti", "lead_lag", "washout", "lag", "notch"):
         a, b, c, d = (np.atleast_2d(np.asarray(m, float)) for m in lti_matrices(block))
+        b, d = sign * b, sign * d                      # input = "-name"
         n = a.shape[0] if a.size else 0
         method = p.get("method", "zoh")
         if block.sample_rate > 0 or method == "z":

@@ -13,6 +13,8 @@ closed loop starts in equilibrium.
 
 from __future__ import annotations
 
+import itertools
+
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -107,12 +109,15 @@ def _factor(model, v) -> float:
 
 
 def build_law(path, aircraft, controls, x0, earth_params, *, sas=True, autopilot=True,
-              commands=None, lateral_deviation="none", signals=()) -> RoundLaw:
+              commands=None, lateral_deviation="none", signals=(), P=None) -> RoundLaw:
     """Bind the DAVE-ML control law at ``path`` to ``aircraft``, trimmed at round-Earth
     state ``x0`` with ``controls`` (SI).  ``commands``: command name -> SI value or "trim"
     (the value at x0); ``lateral_deviation``: "none" (the command alone) or "cross_track"
-    (the integral of ``xtrack_rate`` plus the command)."""
+    (the integral of ``xtrack_rate`` plus the command).  ``P``: the aircraft's packed
+    parameters with the air it flies in (default: still air)."""
+    from ..dynamics.params import pack as pack_params
     path = Path(path)
+    P = pack_params(aircraft) if P is None else P
     model, _ = load_checked(path)
     commands = dict(commands or {})
     if lateral_deviation not in LATERAL_MODES:
@@ -162,13 +167,13 @@ def build_law(path, aircraft, controls, x0, earth_params, *, sas=True, autopilot
     base = np.zeros(len(names))
     ch = np.empty(rf.N_LAW_CHANNELS)
     ctrl = np.empty(N_CONTROL)
-    rf.law_at(X0, base, pack(packed), earth_params, ch, ctrl)
+    rf.law_at(X0, base, P, pack(packed), earth_params, ch, ctrl)
     for i, n in enumerate(names):
         value = commands.get(n, 0.0 if n == "lateral_deviation" else "trim")
         base[i] = _trim_command(n, ch) if value == "trim" else float(value)
 
     def law_out(prog):
-        rf.law_at(X0, base, pack(prog), earth_params, ch, ctrl)
+        rf.law_at(X0, base, P, pack(prog), earth_params, ch, ctrl)
         return ctrl.copy()
 
     packed = _solve_trims(path, packed, init, trims, controls, law_out)
@@ -228,8 +233,11 @@ def _solve_trims(path, packed, init, trims, controls, outputs_of):
     """Set the law's trim inputs so that its outputs at the trimmed start, with the
     augmentation and autopilot as configured, are the trimmed ``controls``: the start is
     an equilibrium of the closed loop, whatever design trim the file's gains assume.  The
-    mixer is affine in the trim inputs away from its limits: a Newton step on a small
-    finite-difference Jacobian, a second one for the rounding, then checked."""
+    mixer is affine in the trim inputs away from its limits: Newton steps on a small
+    finite-difference Jacobian, then checked.  Far from the file's design point (a trim in
+    wind, at another airspeed) the law's own limiters may hold an output at zero trim
+    inputs, where the Jacobian sees no slope: the steps then start from the point of a
+    coarse grid of trim inputs where the trims move the most outputs."""
     if not trims:
         return packed
     index = [init + r for r in trims.values()]
@@ -239,13 +247,29 @@ def _solve_trims(path, packed, init, trims, controls, outputs_of):
         prog[index] = z
         return outputs_of(prog)
 
-    z, h = np.zeros(len(index)), 1e-3
-    y0 = law_out(z)
-    J = np.column_stack([law_out(h * e) - y0 for e in np.eye(len(index))]) / h
-    rows = np.flatnonzero(np.any(J != 0.0, axis=1))     # the controls the trims move
+    h = 1e-3
+
+    def jacobian(z):
+        y = law_out(z)
+        return np.column_stack([law_out(z + h * e) - y for e in np.eye(len(index))]) / h
+
+    def moved(J):
+        return np.flatnonzero(np.any(J != 0.0, axis=1))
+
+    z = np.zeros(len(index))
+    J = jacobian(z)
+    grid = itertools.product(np.linspace(-1.0, 1.0, 9), repeat=len(index))
+    for point in grid:
+        if len(moved(J)) == len(index):
+            break
+        Jp = jacobian(np.array(point))
+        if len(moved(Jp)) > len(moved(J)):
+            z, J = np.array(point), Jp
+    rows = moved(J)                                     # the controls the trims move
     target = np.asarray(controls, float)[rows]
-    for _ in range(2):
+    for _ in range(6):
         z = z + np.linalg.lstsq(J[rows], target - law_out(z)[rows], rcond=None)[0]
+        J = jacobian(z)
     miss = np.max(np.abs(law_out(z)[rows] - target), initial=0.0)
     if not miss <= 1e-9 * max(1.0, float(np.max(np.abs(target)))):
         raise InputError(f"the control law's trim inputs ({', '.join(trims)}) cannot "

@@ -18,6 +18,15 @@ discrete-state updates (which need every signal).
 ``mode``: 0 = an RK4 stage without updates, 1 = the first stage of step ``step`` (updates
 the discrete memory), 2 = steady state (memory elements pass their input through; discrete
 blocks write their state residual ``z+ - z`` into ``mres``), used to initialise at a trim.
+
+Reference counts: numba counts the references to every array it holds, one atomic
+increment and decrement for each array argument of a call and each array variable an
+inlined kernel introduces; the whole-airframe ``fcs_eval`` and the step around it were more
+than 90 % of a closed-loop step's 263 atomic operations, and those operations about 45 % of
+its time.  The kernels of the step itself allocate nothing, so they are compiled without
+reference counting (``NORC``: numba's ``_nrt=False``; an allocation there is a compile
+error): the arrays they see belong to the caller (``cl_run``, ``cl_integrate_one``), which
+holds them for the whole run.
 """
 
 from __future__ import annotations
@@ -27,7 +36,8 @@ from numba import njit, prange
 
 from .._jit import kernel
 from . import eom
-from .batch import (O_ALPHA_NB, O_BETA_NB, O_GAMMA, N_OUTPUT, sample_outputs, sample_time)
+from .batch import (O_ALPHA_NB, O_BETA_NB, O_GAMMA, O_GAMMA_I, O_GS, N_OUTPUT, sample_outputs,
+                     sample_time)
 from .integrators import STATUS_GIMBAL, STATUS_NONFINITE, STATUS_OK, attitude_status
 from .state import N_CONTROL, N_STATE
 
@@ -45,6 +55,7 @@ INF = np.inf
 # slower closed-loop runs with a single one).
 MODE_UPDATE, MODE_STEADY, ZERO = np.int64(1), np.int64(2), np.int64(0)
 YES = np.bool_(True)
+NORC = {"_nrt": False}           # no reference counting: kernels that allocate nothing
 
 
 @kernel
@@ -77,7 +88,7 @@ def _clip(v, lo, hi):
     return v
 
 
-@kernel
+@kernel(**NORC)
 def direct_channel(ch, X, P):
     """A channel that depends on the state only, evaluated without the airframe (for the
     reads an ideal actuator needs before the surfaces are known)."""
@@ -112,7 +123,7 @@ def direct_channel(ch, X, P):
     return np.nan
 
 
-@kernel
+@kernel(**NORC)
 def fcs_eval(X, Xdot, ext, surf, P, F, prog, args, mem, mres, sig, outv, aux, mode, step,
              frac, dt, seed, nose_boom, gamma):
     """Evaluate the FCS program and the airframe at state X and externals ``ext`` (surface
@@ -329,7 +340,7 @@ def fcs_eval(X, Xdot, ext, surf, P, F, prog, args, mem, mres, sig, outv, aux, mo
                 sig[out + 2] = 1.0 if v != X[ps + 1] else 0.0
 
 
-@kernel(inline="always")
+@kernel(**NORC)
 def inputs_at(row, dt, base, chan, lo, hi, level, dense, gain, out):
     """Externals of one aircraft at control sample ``row`` (three per step): base (trim
     surfaces, command trim values) + active segments + gain * shared dense history."""
@@ -345,15 +356,19 @@ def inputs_at(row, dt, base, chan, lo, hi, level, dense, gain, out):
             out[c] += gain[c] * dense[row, c]
 
 
-@kernel
+@kernel(**NORC)
 def cl_rk4_step(X, e0, eh, e1, P, F, prog, args, mem, mres, sig, outv, aux, surf, dt, step,
-                seed, nose_boom, gamma, k1, k2, k3, k4, tmp, out, sig_s, outv_s):
+                seed, nose_boom, gamma, k1, k2, k3, k4, tmp, out, sig_s, outv_s, nose_boom0,
+                gamma0):
     """One closed-loop RK4 step: the first stage updates the discrete memory (step
     ``step``) and leaves that stage's signals in ``sig`` and airframe outputs in ``outv``
-    (the later stages use the scratch ``sig_s``, ``outv_s``)."""
+    (the later stages use the scratch ``sig_s``, ``outv_s``); ``nose_boom0`` and
+    ``gamma0`` ask the first stage for the nose-boom and flight-path channels
+    (:func:`~flightdyn.dynamics.batch.sample_outputs`), ``nose_boom`` and ``gamma`` the
+    later ones."""
     n = X.shape[0]
     fcs_eval(X, k1, e0, surf, P, F, prog, args, mem, mres, sig, outv, aux, MODE_UPDATE, step, 0.0,
-             dt, seed, YES, YES)
+             dt, seed, nose_boom0, gamma0)
     for i in range(n):
         tmp[i] = X[i] + 0.5 * dt * k1[i]
     fcs_eval(tmp, k2, eh, surf, P, F, prog, args, mem, mres, sig_s, outv_s, aux, 0,
@@ -370,11 +385,12 @@ def cl_rk4_step(X, e0, eh, e1, P, F, prog, args, mem, mres, sig, outv, aux, surf
         out[i] = X[i] + dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
 
 
-@kernel(inline="always")
+@kernel(**NORC)
 def _advance(X, nxt):
     """Take the step: X <- nxt; its status (gimbal lock, or a non-finite state)."""
     theta = X[7]
-    X[:] = nxt
+    for i in range(X.shape[0]):
+        X[i] = nxt[i]
     if attitude_status(theta, X[7]) != STATUS_OK:
         return STATUS_GIMBAL
     for i in range(X.shape[0]):
@@ -408,7 +424,7 @@ def cl_run(X0, ext, P, F, prog, args, mem, dt, n_steps, save_every, step0, seed,
         c = 3 * k
         cl_rk4_step(X, ext[c], ext[c + 1], ext[c + 2], P, F, prog, args, mem, mres, sig, outv,
                     aux, surf, dt, j, seed, False, False, k1, k2, k3, k4, tmp, nxt, sig_s,
-                    outv_s)
+                    outv_s, YES, YES)
         if j % save_every == 0:
             _record(records[j // save_every], outv, sig)
         step_st = _advance(X, nxt)
@@ -442,7 +458,7 @@ def fcs_steady(X, e, P, F, prog, args, mem, mres, sig, outv, xdot):
              0.0, 1.0, ZERO, YES, YES)
 
 
-@kernel(inline="always")
+@kernel(**NORC)
 def _record(row, outv, sig):
     for j in range(N_OUTPUT):
         row[j] = outv[j]
@@ -475,6 +491,7 @@ def cl_integrate_one(i, X0, P, F, prog, args, mem0, base, chan, lo, hi, level, d
     mn, mx = minimum[i], maximum[i]
     n_rows = records.shape[1]
     seed = seeds[i]
+    nose_boom, gamma = _costly_channels(prog, tracked, record_channels)
     st = STATUS_OK
     done = n_steps
     for k in range(n_steps):
@@ -482,7 +499,8 @@ def cl_integrate_one(i, X0, P, F, prog, args, mem0, base, chan, lo, hi, level, d
         inputs_at(3 * k + 1, dt, b_i, ci, lo_i, hi_i, lev_i, dense, g_i, eh)
         inputs_at(3 * k + 2, dt, b_i, ci, lo_i, hi_i, lev_i, dense, g_i, e1)
         cl_rk4_step(X, e0, eh, e1, Pi, Fi, prog, args, mem, mres, sig, outv, aux, surf, dt, k,
-                    seed, False, False, k1, k2, k3, k4, tmp, nxt, sig_s, outv_s)
+                    seed, False, False, k1, k2, k3, k4, tmp, nxt, sig_s, outv_s, nose_boom,
+                    gamma)
         _record(row, outv, sig)
         _track(row, tracked, mn, mx, k == 0)
         if k % record_every == 0 and k // record_every < n_rows:
@@ -506,7 +524,26 @@ def cl_integrate_one(i, X0, P, F, prog, args, mem0, base, chan, lo, hi, level, d
     steps[i] = done
 
 
-@kernel(inline="always")
+@kernel(**NORC)
+def _costly_channels(prog, tracked, record_channels):
+    """Whether a batch's steps need the nose-boom angles and the flight-path channels
+    (transcendental calls, :func:`~flightdyn.dynamics.batch.sample_outputs`): when they are
+    tracked or recorded, or when the FCS reads them from the airframe's outputs."""
+    n_ops, n_tracked = prog.shape[0], tracked.shape[0]
+    nose_boom, gamma = False, False
+    for m in range(n_ops + n_tracked + record_channels.shape[0]):
+        if m < n_ops:
+            j = prog[m, 2] if prog[m, 0] == OP_CHANNEL else -1
+        elif m < n_ops + n_tracked:
+            j = tracked[m - n_ops]
+        else:
+            j = record_channels[m - n_ops - n_tracked]
+        nose_boom = nose_boom or j == O_ALPHA_NB or j == O_BETA_NB
+        gamma = gamma or j == O_GAMMA or O_GS <= j <= O_GAMMA_I
+    return nose_boom, gamma
+
+
+@kernel(**NORC)
 def _track(row, tracked, lo, hi, first):
     for m in range(tracked.shape[0]):
         j = tracked[m]

@@ -182,3 +182,51 @@ command = "k_q"
                        controller=lambda t, y: [0.0, 0.15 * y["q"], 0.0, 0.0])
     np.testing.assert_allclose(slow["q"], compiled["q"], rtol=0, atol=1e-12)
     np.testing.assert_allclose(slow["de"], compiled["de"], rtol=0, atol=1e-12)
+
+
+MONITORS = '''
+[[fcs.sensor]]
+name = "r_m"
+channel = "r"
+[[fcs.sensor]]
+name = "a_nb"
+channel = "alpha_nb"
+lag = "0.1s"
+[[fcs.sensor]]
+name = "g_m"
+channel = "gamma"
+lag = "0.1s"
+[[fcs.block]]
+name = "k_r"
+type = "gain"
+input = "r_m"
+gain = -0.5
+[[fcs.actuator]]
+surface = "dr"
+command = "k_r"
+bandwidth = "30rad/s"
+'''
+
+
+def test_lagged_nose_boom_and_flight_path_sensors_that_feed_no_actuator(navion, cruise,
+                                                                       tmp_path):
+    """Sensors read after the airframe on the channels the kernels compute only on request
+    (nose-boom angles, flight path) see them in every RK4 stage, single and batch."""
+    f = _fcs(tmp_path, MONITORS)
+    res = fd.simulate(navion, cruise, [], 2.0, fcs=f)
+    assert res.status == "ok"
+    np.testing.assert_allclose(res["a_nb"], res["alpha_nb"][0], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(res["g_m"], res["gamma"][0], rtol=0, atol=1e-12)
+    pulse = "pulse:de:amp=2deg,start=0.5,width=0.5"
+    single = fd.simulate(navion, cruise, [fd.parse_signal(pulse)], 2.0, fcs=f)
+    assert np.ptp(single["a_nb"]) > 1e-3 and np.ptp(single["g_m"]) > 1e-3
+    dt, n = 0.01, 200
+    program = build(f, navion, dt)
+    from flightdyn.dynamics.plant import Plant
+    P = Plant(navion).P[None, :]
+    segs = BatchInputs(np.full((1, 1), 1), np.full((1, 1), 0.5), np.full((1, 1), 1.0),
+                       np.full((1, 1), 2 * DEG))
+    out = run_batch_fcs(program, P, batch_start(program, P, cruise.state, cruise.controls),
+                        segs, n_steps=n, track=("r",), record=("a_nb", "g_m"))
+    for j, name in enumerate(("a_nb", "g_m")):
+        np.testing.assert_allclose(out.records[0, :, j], single[name], rtol=0, atol=1e-12)

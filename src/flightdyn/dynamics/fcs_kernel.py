@@ -417,13 +417,14 @@ def cl_run(X0, ext, P, F, prog, args, mem, dt, n_steps, save_every, step0, seed,
     aux = np.empty(eom.N_AUX)
     surf = np.empty(N_CONTROL)
     X = X0.copy()
+    nose_boom, gamma = _fcs_reads_costly(prog)
     status = STATUS_OK
     done = n_steps
     for k in range(n_steps):
         j = step0 + k
         c = 3 * k
         cl_rk4_step(X, ext[c], ext[c + 1], ext[c + 2], P, F, prog, args, mem, mres, sig, outv,
-                    aux, surf, dt, j, seed, False, False, k1, k2, k3, k4, tmp, nxt, sig_s,
+                    aux, surf, dt, j, seed, nose_boom, gamma, k1, k2, k3, k4, tmp, nxt, sig_s,
                     outv_s, YES, YES)
         if j % save_every == 0:
             _record(records[j // save_every], outv, sig)
@@ -491,7 +492,12 @@ def cl_integrate_one(i, X0, P, F, prog, args, mem0, base, chan, lo, hi, level, d
     mn, mx = minimum[i], maximum[i]
     n_rows = records.shape[1]
     seed = seeds[i]
-    nose_boom, gamma = _costly_channels(prog, tracked, record_channels)
+    nose_boom, gamma = _fcs_reads_costly(prog)          # the later RK4 stages
+    nose_boom0, gamma0 = nose_boom, gamma                # the first: outputs too
+    for m in range(tracked.shape[0]):
+        nose_boom0, gamma0 = _costly(tracked[m], nose_boom0, gamma0)
+    for m in range(record_channels.shape[0]):
+        nose_boom0, gamma0 = _costly(record_channels[m], nose_boom0, gamma0)
     st = STATUS_OK
     done = n_steps
     for k in range(n_steps):
@@ -499,8 +505,8 @@ def cl_integrate_one(i, X0, P, F, prog, args, mem0, base, chan, lo, hi, level, d
         inputs_at(3 * k + 1, dt, b_i, ci, lo_i, hi_i, lev_i, dense, g_i, eh)
         inputs_at(3 * k + 2, dt, b_i, ci, lo_i, hi_i, lev_i, dense, g_i, e1)
         cl_rk4_step(X, e0, eh, e1, Pi, Fi, prog, args, mem, mres, sig, outv, aux, surf, dt, k,
-                    seed, False, False, k1, k2, k3, k4, tmp, nxt, sig_s, outv_s, nose_boom,
-                    gamma)
+                    seed, nose_boom, gamma, k1, k2, k3, k4, tmp, nxt, sig_s, outv_s, nose_boom0,
+                    gamma0)
         _record(row, outv, sig)
         _track(row, tracked, mn, mx, k == 0)
         if k % record_every == 0 and k // record_every < n_rows:
@@ -525,21 +531,22 @@ def cl_integrate_one(i, X0, P, F, prog, args, mem0, base, chan, lo, hi, level, d
 
 
 @kernel(**NORC)
-def _costly_channels(prog, tracked, record_channels):
-    """Whether a batch's steps need the nose-boom angles and the flight-path channels
-    (transcendental calls, :func:`~flightdyn.dynamics.batch.sample_outputs`): when they are
-    tracked or recorded, or when the FCS reads them from the airframe's outputs."""
-    n_ops, n_tracked = prog.shape[0], tracked.shape[0]
+def _costly(j, nose_boom, gamma):
+    """(nose_boom, gamma) or'ed with whether channel j is a nose-boom angle or a flight-path
+    channel, which :func:`~flightdyn.dynamics.batch.sample_outputs` computes (transcendental
+    calls) only on request."""
+    return (nose_boom or j == O_ALPHA_NB or j == O_BETA_NB,
+            gamma or j == O_GAMMA or O_GS <= j <= O_GAMMA_I)
+
+
+@kernel(**NORC)
+def _fcs_reads_costly(prog):
+    """Whether the FCS reads a nose-boom angle or a flight-path channel from the airframe's
+    outputs (in every RK4 stage, then)."""
     nose_boom, gamma = False, False
-    for m in range(n_ops + n_tracked + record_channels.shape[0]):
-        if m < n_ops:
-            j = prog[m, 2] if prog[m, 0] == OP_CHANNEL else -1
-        elif m < n_ops + n_tracked:
-            j = tracked[m - n_ops]
-        else:
-            j = record_channels[m - n_ops - n_tracked]
-        nose_boom = nose_boom or j == O_ALPHA_NB or j == O_BETA_NB
-        gamma = gamma or j == O_GAMMA or O_GS <= j <= O_GAMMA_I
+    for i in range(prog.shape[0]):
+        if prog[i, 0] == OP_CHANNEL:
+            nose_boom, gamma = _costly(prog[i, 2], nose_boom, gamma)
     return nose_boom, gamma
 
 

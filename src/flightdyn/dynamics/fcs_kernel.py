@@ -49,8 +49,8 @@ F_LOWER, F_UPPER, F_NOSE_BOOM, F_GAMMA = 0, 4, 8, 9
 F_HEAD = 10                      # first operation parameter
 INF = np.inf
 # numba compiles a kernel once for each literal value a caller passes, and fcs_eval holds
-# the whole airframe.  The RK4 stages without updates (three calls in four) pass literals,
-# so that their compile drops the update and output code; the first stage and the steady
+# the whole airframe.  The RK4 stages without updates (three calls in four) pass literal
+# mode and step, so that their compile drops the update code; the first stage and the steady
 # evaluation pass int64/bool values and share one compile (three compiles before: 8-10 %
 # slower closed-loop runs with a single one).
 MODE_UPDATE, MODE_STEADY, ZERO = np.int64(1), np.int64(2), np.int64(0)

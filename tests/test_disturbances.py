@@ -74,11 +74,11 @@ def test_steady_wind_trim_is_air_relative(navion):
 
 def test_temperature_offset_follows_the_isa_formulas(navion):
     """ISA + dT at pressure altitude h: p unchanged, T + dT, rho = p/(R T), a = sqrt(gamma R
-    T); the trim's Mach and dynamic pressure follow exactly, and a trim (and its modes) at
+    T), in the troposphere, the isothermal layer and the layers above 20 km; the trim's Mach and dynamic pressure follow exactly, and a trim (and its modes) at
     the same true airspeed equals the standard-day trim at the altitude of equal density
     (the Navion's data depend on density only)."""
     dt = 20.0
-    for h in (0.0, 1500.0, 9000.0, 15000.0):
+    for h in (0.0, 1500.0, 9000.0, 15000.0, 25000.0, 40000.0, 60000.0):
         temp, press, _, _ = isa(h)
         t2, p2, rho2, a2 = isa_offset(h, dt)
         assert t2 == temp + dt and p2 == press

@@ -128,8 +128,10 @@ def density_and_sound_speed_offset(h, dt):
         return density_and_sound_speed(h)
     if h.real <= H_TROPO:
         temp = T0 + LAPSE * h
-    else:
+    elif h.real <= 20000.0:
         temp = T_TROPO + 0.0 * h
+    else:                           # the US 1976 layers above the isothermal one
+        temp = upper_atmosphere(h)[0]
     rho, _ = density_and_sound_speed(h)
     hot = temp + dt
     return rho * temp / hot, sqrt(GAMMA_AIR * R_AIR * hot)

@@ -122,7 +122,8 @@ def load_scenario(path: str | Path) -> Scenario:
     aircraft = load_aircraft(ac_path)
     sec = {k: _table(data, k, path, lines, units=units) for k in TABLES[1:]
            if k not in ("input", "fcs", "disturbances")}
-    air = _disturbances(data, head, text, path)
+    from .disturbances import embedded_or_file
+    air = embedded_or_file(data, head, text)    # [scenario] disturbances, or embedded
     earth = _earth(sec["earth"])
     atmosphere = _atmosphere(sec["atmosphere"], earth)
     run_sec = sec["run"] or Section({}, "run", file=str(path), lines=lines)
@@ -217,26 +218,6 @@ def _table(data, key, path, lines, required=False, units="SI"):
             raise InputError(f"missing required table [{key}]", file=str(path))
         return None
     return Section(data[key], key, file=str(path), lines=lines, units=units)
-
-
-def _disturbances(data: dict, head: Section, text: str, path: Path):
-    """The scenario's air: an embedded [disturbances] table (the disturbance file's tables,
-    docs/disturbances.md) or [scenario] disturbances = FILE (relative to the scenario),
-    not both; None: still standard air."""
-    from .disturbances import load_disturbances, parse_disturbances
-    file = head.string("disturbances")
-    embedded = data.get("disturbances")
-    if embedded is not None and file is not None:
-        raise head.error("disturbances", "give [scenario] disturbances = FILE or a "
-                                         "[disturbances] table, not both")
-    if embedded is not None:
-        if not isinstance(embedded, dict):
-            raise InputError("'disturbances' must be a table", file=str(path),
-                             key="disturbances")
-        return parse_disturbances(embedded, text, str(path), prefix="disturbances.")
-    if file is not None:
-        return load_disturbances(path.parent / file)
-    return None
 
 
 def _positive_int(s: Section, key: str, default: int) -> int:

@@ -216,24 +216,6 @@ def _air_identity(air) -> dict:
     return out
 
 
-def _campaign_air(data, run, file, text):
-    """The campaign's air: an embedded [disturbances] table or [run] disturbances = FILE
-    (relative to the dispersion file), not both."""
-    from ..disturbances import load_disturbances, parse_disturbances
-    embedded = data.get("disturbances")
-    path = run.string("disturbances")
-    if embedded is not None and path is not None:
-        raise run.error("disturbances", "give [run] disturbances = FILE or a [disturbances] "
-                                        "table, not both")
-    if embedded is not None:
-        if not isinstance(embedded, dict):
-            raise InputError("'disturbances' must be a table", file=file, key="disturbances")
-        return parse_disturbances(embedded, text or "", file, prefix="disturbances.")
-    if path is not None:
-        return load_disturbances(Path(file).parent / path)
-    return None
-
-
 def parse_campaign(data: dict, aircraft, *, file: str = "<dispersions>",
                    lines: dict | None = None, text: str = "",
                    disturbances=None, fcs=None) -> CampaignSpec:
@@ -281,7 +263,8 @@ def parse_campaign(data: dict, aircraft, *, file: str = "<dispersions>",
         except InputError as exc:
             raise run.error("inputs", exc.reason) from None
     fields = {i + 1: input_fields(s) for i, s in enumerate(signals)}
-    air = _campaign_air(data, run, file, text)
+    from ..disturbances import embedded_or_file
+    air = embedded_or_file(data, run, text)     # [run] disturbances, or embedded
     if disturbances is not None:
         if air is not None:
             raise InputError("--disturbances: the dispersion file has its own air ([run] "

@@ -48,6 +48,25 @@ def parse_disturbances(data: dict, text: str, file: str, prefix: str = "") -> Di
     return Disturbances(offset, wind, shear, turbulence, gusts, source=file)
 
 
+def embedded_or_file(data: dict, section: Section, text: str) -> Disturbances | None:
+    """The air of a file that may hold it (a scenario, a dispersion file): an embedded
+    [disturbances] table (this file format's tables) or ``disturbances = FILE`` in
+    ``section`` (relative to the file), not both; None: still standard air."""
+    embedded = data.get("disturbances")
+    path = section.string("disturbances")
+    if embedded is not None and path is not None:
+        raise section.error("disturbances", f"give [{section.name}] disturbances = FILE or a "
+                                            "[disturbances] table, not both")
+    if embedded is not None:
+        if not isinstance(embedded, dict):
+            raise InputError("'disturbances' must be a table", file=section.file,
+                             key="disturbances")
+        return parse_disturbances(embedded, text or "", section.file, prefix="disturbances.")
+    if path is not None:
+        return load_disturbances(Path(section.file).parent / path)
+    return None
+
+
 def _table(data, key, file, lines, prefix) -> Section | None:
     if key not in data:
         return None

@@ -25,7 +25,8 @@ to the targets of docs/performance.md:
 * the FCS in the loop (``bench/fcs_speed.py``): closed-loop batch against open-loop batch
   aircraft-steps/s in the same run, and a three-loop margins analysis;
 * the DAVE-ML F-16 against the derivative Navion, side by side (``bench/daveml_f16.py``;
-  target >= 50 % of the derivative model's steps/s).
+  target >= 50 % of the derivative model's steps/s), and the cost of its two DAVE-ML blocks
+  per call, whole and with the program emptied (``bench/daveml_blocks.py``).
 * the WGS-84 rotating-Earth RK4 loop beside the flat one, and each NESC check-case flown
   from its scenario file against SimuPy Flight's published times (``bench/round_earth.py``).
 
@@ -622,6 +623,12 @@ def _print_core(r: dict, js) -> None:
               f"{fmt_rate(f16['batch_aircraft_steps_per_s'])} vs "
               f"{fmt_rate(nav['batch_aircraft_steps_per_s'])} ({100 * d['ratio_batch']:.0f} %)"
               "   (target >= 50 %)")
+    blocks = r.get("daveml_blocks")
+    if blocks:
+        print("DAVE-ML F-16 blocks per call   " + ", ".join(
+            f"{name} {b['ns_per_call']:.0f} ns ({b['instructions']} instructions, fixed "
+            f"{b['fixed_ns']:.0f} ns, {b['ns_per_instruction']:.1f} ns each)"
+            for name, b in blocks.items() if "instructions" in b))
 
 
 def print_report(r: dict) -> None:
@@ -738,6 +745,8 @@ def main(argv=None) -> int:
     r["fcs"] = fcs_speed.run(quick)
     import daveml_f16
     r["daveml"] = daveml_f16.measure(rounds=3 if quick else 5)
+    import daveml_blocks
+    r["daveml_blocks"] = daveml_blocks.measure(rounds=3 if quick else 9)
     if not args.no_campaign:
         n = args.campaign_n or (10_000 if quick else 100_000)
         r["campaign"] = campaign_memory(n, BENCH / "dispersions_summary.toml",

@@ -132,7 +132,8 @@ class ProgramBlock:
             k[dk.B_TRANSFER] = 1.0
             k[dk.B_CM:dk.B_CM + 3] = self.cm_wrt_mrc
         k[dk.B_REGS] = dk.B_HEADER + len(triples) + len(program.packed)
-        regs = np.nan_to_num(np.array(program.init), nan=0.0)
+        regs = np.concatenate([np.nan_to_num(np.array(program.init), nan=0.0),
+                               np.zeros(dk.N_CHANNEL_REGS)])     # then the channel area
         return np.concatenate([k, np.array(triples, dtype=float), program.packed, regs])
 
     def kernel_params(self) -> np.ndarray:

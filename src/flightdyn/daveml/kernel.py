@@ -2,12 +2,14 @@
 :mod:`flightdyn.daveml.program` packs into a float64 array.
 
 A program is straight-line code over registers (one per variable and per intermediate
-value): ``n_ops`` instructions of ``OP_WIDTH`` numbers ``[opcode, out, a, b, c, d, e]``,
+value): ``n_ops`` instructions of ``OP_WIDTH`` numbers ``[opcode, out, a, b, c, d, e, f]``,
 already in dependency order.  Table lookups are split as S-119 suggests: a breakpoint
 lookup (``OP_LOOKUP``: interval index and fraction of one input in one breakpoint set,
 with the function's limits, extrapolation and interpolation) shared by every table over
 that set, then the table's interpolation from those (``OP_TABLE1``, ``OP_TABLE2``,
-``OP_TABLEN``).  The registers take the type of the inputs, so the kernel is complex-step
+``OP_TABLEN``).  A table interpolation or multiply-add whose value feeds one multiply-add
+is fused with it into one instruction (``OP_FUSED`` ...: the interpreter costs per
+instruction, not per flop).  The registers take the type of the inputs, so the kernel is complex-step
 safe: comparisons, ``abs``, ``min``/``max``, ``floor`` and the lookups branch on real
 parts and carry the perturbation through the arithmetic.
 
@@ -25,7 +27,7 @@ from numba.extending import overload
 from .._jit import kernel
 from ..atmosphere import density_and_sound_speed, isa_density_altitude
 
-OP_WIDTH = 7
+OP_WIDTH = 8
 PR_NREGS, PR_NOPS, PR_INIT, PR_OPS = range(4)
 PR_HEADER = 4
 
@@ -34,6 +36,13 @@ PR_HEADER = 4
  OP_CEIL, OP_MIN, OP_MAX, OP_LT, OP_LE, OP_GT, OP_GE, OP_EQ, OP_NE, OP_AND, OP_OR, OP_XOR,
  OP_NOT, OP_SELECT, OP_QUOTIENT, OP_REM, OP_LOOKUP, OP_TABLE1, OP_TABLE2,
  OP_TABLEN, OP_MULADD) = range(42)
+# Fused pairs: a producer (TABLE1, TABLE2, MULADD or DIV: its own fields from j + 1, its
+# value v written to its register) followed by the multiply-add that reads v once: [...,
+# x, y, out] in the last three fields, out = v * x + y ("as factor") or x * y + v ("as
+# addend").
+OP_FUSED = 42
+(OP_TABLE1_FACTOR, OP_TABLE1_ADDEND, OP_TABLE2_FACTOR, OP_TABLE2_ADDEND, OP_MULADD_FACTOR,
+ OP_MULADD_ADDEND, OP_DIV_FACTOR, OP_DIV_ADDEND) = range(OP_FUSED, OP_FUSED + 8)
 
 # Subscripts go through unsigned integers: numba then skips the negative-index wraparound
 # (a sign test and fix-up per subscript), which took a third of the interpreter's time.
@@ -111,6 +120,36 @@ def _table_n(K, p, desc, regs):
     return acc
 
 
+@kernel(inline="always")
+def _table1(K, p, j, regs):
+    """[op, out, lookup, data]: linear interpolation in one dimension."""
+    a = int(K[ix(j + 2)])
+    t = regs[ix(a)]
+    d = p + int(K[ix(j + 3)]) + int(regs[ix(a + 1)].real)
+    return K[ix(d)] + t * (K[ix(d + 1)] - K[ix(d)])
+
+
+@kernel(inline="always")
+def _table2(K, p, j, regs):
+    """[op, out, lookup 0, lookup 1, data]: bilinear; the row length K[p + data - 1]."""
+    a = int(K[ix(j + 2)])
+    b = int(K[ix(j + 3)])
+    data = p + int(K[ix(j + 4)])
+    n1 = int(K[ix(data - 1)])
+    t0, t1 = regs[ix(a)], regs[ix(b)]
+    d = data + int(regs[ix(a + 1)].real) * n1 + int(regs[ix(b + 1)].real)
+    v0 = K[ix(d)] + t1 * (K[ix(d + 1)] - K[ix(d)])
+    v1 = K[ix(d + n1)] + t1 * (K[ix(d + n1 + 1)] - K[ix(d + n1)])
+    return v0 + t0 * (v1 - v0)
+
+
+@kernel(inline="always")
+def _muladd(K, j, regs):
+    """[op, out, a, b, c]: a * b + c."""
+    return (regs[ix(int(K[ix(j + 2)]))] * regs[ix(int(K[ix(j + 3)]))]
+            + regs[ix(int(K[ix(j + 4)]))])
+
+
 @kernel
 def run_program(K, p, regs):
     """Execute the program at K[p] on ``regs`` (initialised and with its inputs set)."""
@@ -122,23 +161,30 @@ def run_program(K, p, regs):
         out = int(K[ix(j + 1)])
         a = int(K[ix(j + 2)])
         if op == OP_MULADD:       # a * b + c: the sums of products aerodynamic models are
-            regs[ix(out)] = regs[ix(a)] * regs[ix(int(K[ix(j + 3)]))] + regs[ix(int(K[ix(j + 4)]))]
+            regs[ix(out)] = _muladd(K, j, regs)
+        elif op >= OP_FUSED:      # a producer's value v, then v * x + y or x * y + v
+            if op <= OP_TABLE1_ADDEND:
+                v = _table1(K, p, j, regs)
+            elif op <= OP_TABLE2_ADDEND:
+                v = _table2(K, p, j, regs)
+            elif op <= OP_MULADD_ADDEND:
+                v = _muladd(K, j, regs)
+            else:
+                v = regs[ix(a)] / regs[ix(int(K[ix(j + 3)]))]
+            regs[ix(out)] = v
+            x, y = regs[ix(int(K[ix(j + 5)]))], regs[ix(int(K[ix(j + 6)]))]
+            if (op - OP_FUSED) & 1:
+                regs[ix(int(K[ix(j + 7)]))] = x * y + v
+            else:
+                regs[ix(int(K[ix(j + 7)]))] = v * x + y
+        elif op == OP_TABLE1:
+            regs[ix(out)] = _table1(K, p, j, regs)
+        elif op == OP_TABLE2:
+            regs[ix(out)] = _table2(K, p, j, regs)
         elif op == OP_MUL:
             regs[ix(out)] = regs[ix(a)] * regs[ix(int(K[ix(j + 3)]))]
         elif op == OP_ADD:
             regs[ix(out)] = regs[ix(a)] + regs[ix(int(K[ix(j + 3)]))]
-        elif op == OP_TABLE1:
-            t = regs[ix(a)]
-            d = p + int(K[ix(j + 3)]) + int(regs[ix(a + 1)].real)
-            regs[ix(out)] = K[ix(d)] + t * (K[ix(d + 1)] - K[ix(d)])
-        elif op == OP_TABLE2:
-            b = int(K[ix(j + 3)])
-            n1 = int(K[ix(j + 5)])
-            t0, t1 = regs[ix(a)], regs[ix(b)]
-            d = p + int(K[ix(j + 4)]) + int(regs[ix(a + 1)].real) * n1 + int(regs[ix(b + 1)].real)
-            v0 = K[ix(d)] + t1 * (K[ix(d + 1)] - K[ix(d)])
-            v1 = K[ix(d + n1)] + t1 * (K[ix(d + n1 + 1)] - K[ix(d + n1)])
-            regs[ix(out)] = v0 + t0 * (v1 - v0)
         elif op == OP_LOOKUP:     # [op, out, input, breakpoints, n, limits, mode]
             lim = p + int(K[ix(j + 5)])
             t, k = _lookup(K, p + int(K[ix(j + 3)]), int(K[ix(j + 4)]), K[ix(lim)], K[ix(lim + 1)],
@@ -245,7 +291,7 @@ def _scalar_op(op, x, y):
 # Block layout, offsets from its start o: [force-axes code, moment-axes code, program
 # offset, n_inputs, inputs offset, needs altitude / sound speed, 6 output registers (-1:
 # none), 6 output scales (to SI), moment-transfer flag, CM position wrt the moment
-# reference (3, m, body axes)]; inputs are (register, channel, scale) triples: the register
+# reference (3, m, body axes), register area offset (n_regs + N_CHANNEL_REGS)]; inputs are (register, channel, scale) triples: the register
 # gets scale * channel (SI to the model's units, with the map's sign).
 
 CHANNELS = ("vt", "alpha", "beta", "p", "q", "r", "da", "de", "dr", "throttle", "mach",
@@ -258,10 +304,15 @@ B_TRANSFER = B_SCALE + 6
 B_CM = B_TRANSFER + 1
 B_REGS = B_CM + 3        # offset of the register area real-valued evaluations run in
 B_HEADER = B_REGS + 1
+# The channels' values sit behind the program's registers, in CHANNELS order, where the
+# input map reads them: plain loads (indexing a tuple of them by a run-time channel number
+# compiled to a jump per input, which the processor mispredicts).
+N_CHANNEL_REGS = len(CHANNELS)
 
 
 def registers(K, o, z):
-    """The program's registers for inputs of z's type (kernels only; overloaded below)."""
+    """The program's registers, then the channel area, for inputs of z's type (kernels
+    only; overloaded below)."""
 
 
 @overload(registers, jit_options={"cache": True})
@@ -273,30 +324,49 @@ def _registers(K, o, z):
         def impl(K, o, z):
             pr = o + int(K[o + B_PROGRAM])
             init = pr + int(K[pr + PR_INIT])
-            return K[init:init + int(K[pr + PR_NREGS])] + z
+            n = int(K[pr + PR_NREGS])
+            regs = np.empty(n + N_CHANNEL_REGS, dtype=np.complex128)
+            for i in range(n):
+                regs[i] = K[init + i] + z
+            return regs
         return impl
 
     def impl_real(K, o, z):
         pr = o + int(K[o + B_PROGRAM])
         area = o + int(K[o + B_REGS])
-        return K[area:area + int(K[pr + PR_NREGS])]
+        return K[area:area + int(K[pr + PR_NREGS]) + N_CHANNEL_REGS]
     return impl_real
 
 
-@kernel
+@kernel(inline="always")     # into its two callers: a call of its own cost a fifth of a block
 def block_outputs(K, o, vt, alpha, beta, p, q, r, da, de, dr, throttle, mach, rho, h, a):
     """The six mapped outputs of the block at K[o], in SI, for the given channels (h and
     a, the ISA altitude and speed of sound at density rho, are read only by a block that
     needs them: see :func:`_air`)."""
     z = 0.0 * (vt + alpha + beta + p + q + r + da + de + dr + throttle + mach + rho)
     regs = registers(K, o, z)
-    chans = (vt + z, alpha + z, beta + z, p + z, q + z, r + z, da + z, de + z, dr + z,
-             throttle + z, mach + z, rho + z, 0.5 * rho * vt * vt + z, h + z, a + z)  # CHANNELS
+    pr = o + int(K[ix(o + B_PROGRAM)])
+    c = int(K[ix(pr + PR_NREGS)])                 # the channel area, in CHANNELS order
+    regs[ix(c + CH_VT)] = vt + z
+    regs[ix(c + CH_ALPHA)] = alpha + z
+    regs[ix(c + CH_BETA)] = beta + z
+    regs[ix(c + CH_P)] = p + z
+    regs[ix(c + CH_Q)] = q + z
+    regs[ix(c + CH_R)] = r + z
+    regs[ix(c + CH_DA)] = da + z
+    regs[ix(c + CH_DE)] = de + z
+    regs[ix(c + CH_DR)] = dr + z
+    regs[ix(c + CH_THROTTLE)] = throttle + z
+    regs[ix(c + CH_MACH)] = mach + z
+    regs[ix(c + CH_RHO)] = rho + z
+    regs[ix(c + CH_QBAR)] = 0.5 * rho * vt * vt + z
+    regs[ix(c + CH_H)] = h + z
+    regs[ix(c + CH_A)] = a + z
     j = o + int(K[ix(o + B_IN)])
     for i in range(int(K[ix(o + B_NIN)])):
-        regs[ix(int(K[ix(j)]))] = K[ix(j + 2)] * chans[ix(int(K[ix(j + 1)]))]
+        regs[ix(int(K[ix(j)]))] = K[ix(j + 2)] * regs[ix(c + int(K[ix(j + 1)]))]
         j += 3
-    run_program(K, o + int(K[ix(o + B_PROGRAM)]), regs)
+    run_program(K, pr, regs)
     return (_out(K, o, 0, regs, z), _out(K, o, 1, regs, z), _out(K, o, 2, regs, z),
             _out(K, o, 3, regs, z), _out(K, o, 4, regs, z), _out(K, o, 5, regs, z))
 

@@ -4,8 +4,9 @@ and the model's own check data run through that same compiled kernel.
 The lowering sorts the variables a requested set of outputs needs into dependency order
 (a cycle is an error naming its variables), gives every variable, constant and
 intermediate value a register, turns each calculation into instructions and each function
-into shared breakpoint lookups plus one table interpolation, and packs instructions, table
-data and initial register values into one float64 array.
+into shared breakpoint lookups plus one table interpolation, fuses each table
+interpolation, multiply-add or division with a multiply-add that reads its value, and packs
+instructions, table data and initial register values into one float64 array.
 """
 
 from __future__ import annotations
@@ -88,7 +89,7 @@ class Program:
         self._tables: dict[str, int] = {}
         for varid in self.order:
             self._emit(varid)
-        self.ops = _schedule(self.ops, self.data)
+        self.ops = _schedule(_fuse(_schedule(self.ops, self.data), self.data), self.data)
         self.packed = self._pack()
         self.packed.setflags(write=False)
 
@@ -269,14 +270,15 @@ class Program:
                 self._lookups[key] = r
             looks.append(self._lookups[key])
         tkey = f"{table.tid}@{id(table)}"
-        if tkey not in self._tables:
-            self._tables[tkey] = self._store(table.data.ravel())
-        data = self._tables[tkey]
         shape = table.data.shape
+        if tkey not in self._tables:       # a 2-D table's row length just before its data
+            head = [shape[1]] if len(shape) == 2 else []
+            self._tables[tkey] = self._store(head + list(table.data.ravel())) + len(head)
+        data = self._tables[tkey]
         if len(looks) == 1:
             self._op(kr.OP_TABLE1, out, looks[0], data)
         elif len(looks) == 2:
-            self._op(kr.OP_TABLE2, out, looks[0], looks[1], data, shape[1])
+            self._op(kr.OP_TABLE2, out, looks[0], looks[1], data)
         else:
             strides = np.cumprod((shape + (1,))[::-1])[::-1][1:]
             desc = [len(looks), data]
@@ -322,9 +324,17 @@ class Program:
         return {v: regs[r] for v, r in self.reg.items()}
 
 
+_PRODUCERS = {kr.OP_TABLE1: kr.OP_TABLE1_FACTOR, kr.OP_TABLE2: kr.OP_TABLE2_FACTOR,
+              kr.OP_MULADD: kr.OP_MULADD_FACTOR, kr.OP_DIV: kr.OP_DIV_FACTOR}
+
+
 def _operands(ins, data):
     """(registers read, registers written) by one instruction."""
     op, out, a, b, c = int(ins[0]), int(ins[1]), int(ins[2]), int(ins[3]), int(ins[4])
+    if op >= kr.OP_FUSED:
+        producer = list(_PRODUCERS)[(op - kr.OP_FUSED) // 2]
+        reads, writes = _operands([producer] + list(ins[1:5]) + [0.0] * 3, data)
+        return reads + (int(ins[5]), int(ins[6])), writes + (int(ins[7]),)
     if op == kr.OP_LOOKUP:
         return (a,), (out, out + 1)
     if op == kr.OP_TABLE1:
@@ -338,6 +348,39 @@ def _operands(ins, data):
     if op in (kr.OP_SELECT, kr.OP_MULADD):
         return (a, b, c), (out,)
     return (a, b), (out,)
+
+
+def _fuse(ops, data):
+    """Fuse each producer (a table interpolation, multiply-add or division) with a later
+    multiply-add that reads its value exactly once, into one instruction at the
+    multiply-add's place: the producer moves down, so nothing in between may read or write
+    its register or write what it reads.  The same operations in the same order (products
+    are commutative), so the same values; one dispatch fewer per pair."""
+    ops = [list(ins) for ins in ops]
+    rw = [_operands(ins, data) for ins in ops]
+    gone = [False] * len(ops)
+    for k, y in enumerate(ops):
+        if int(y[0]) != kr.OP_MULADD:
+            continue
+        operands = [int(y[2]), int(y[3]), int(y[4])]
+        for pos, v in enumerate(operands):
+            if operands.count(v) != 1 or v == int(y[1]):
+                continue
+            i = next((m for m in range(k - 1, -1, -1) if not gone[m] and v in rw[m][1]), None)
+            if i is None or int(ops[i][0]) not in _PRODUCERS or len(rw[i][1]) != 1:
+                continue
+            if any(not gone[m] and (v in rw[m][0] or v in rw[m][1]
+                                    or any(w in rw[i][0] for w in rw[m][1]))
+                   for m in range(i + 1, k)):
+                continue
+            rest = [r for j, r in enumerate(operands) if j != pos]
+            code = _PRODUCERS[int(ops[i][0])] + (1 if pos == 2 else 0)
+            # as a factor: v * rest[0] + rest[1]; as the addend: rest[0] * rest[1] + v
+            ops[k] = [float(code)] + ops[i][1:5] + [float(rest[0]), float(rest[1]), y[1]]
+            rw[k] = _operands(ops[k], data)
+            gone[i] = True
+            break
+    return [ins for ins, g in zip(ops, gone) if not g]
 
 
 def _schedule(ops, data):

@@ -2,15 +2,19 @@
 kernels) against the derivative-model Navion, side by side, in the same process.
 
     python bench/daveml_f16.py
+    python bench/daveml_f16.py --cpu     # RK4 loop only, by thread CPU time
 
 Measures the compiled RK4 loop (``rk4_run``) and the batch kernel (N = 100, all cores);
 the issue's target is the F-16 at >= 50 % of the derivative model's steps/s.  Prints one
-table; ``measure()`` returns the numbers for bench/run.py.
+table; ``measure()`` returns the numbers for bench/run.py.  On a shared machine
+``--cpu`` is steadier: the RK4 loop (one thread) timed by the thread's CPU time, 50,000
+steps, best of 7 (the batch kernel runs on several threads, so it is left out).
 """
 
 from __future__ import annotations
 
 import math
+import sys
 import time
 
 import numpy as np
@@ -34,8 +38,9 @@ def _setups():
 
 
 def measure(rounds: int = 5, n_steps: int = 20_000, n_batch: int = 100,
-            batch_steps: int = 2_000) -> dict:
-    """Best-of-``rounds`` steps/s per aircraft, round-robin (robust on a shared machine)."""
+            batch_steps: int = 2_000, clock=time.perf_counter, batch_too: bool = True) -> dict:
+    """Best-of-``rounds`` steps/s per aircraft, round-robin (robust on a shared machine);
+    ``clock`` times the RK4 loop (``time.thread_time``: CPU time of this thread)."""
     runs = {}
     for name, (ac, tp) in _setups().items():
         P = pack(ac)
@@ -53,9 +58,11 @@ def measure(rounds: int = 5, n_steps: int = 20_000, n_batch: int = 100,
                           rk4=math.inf, batch=math.inf)
     for _ in range(rounds):
         for r in runs.values():
-            t0 = time.perf_counter()
+            t0 = clock()
             rk4_run(r["tp"].state, r["ctrl"], r["P"], 0.01, n_steps, 100, r["out"], 0)
-            r["rk4"] = min(r["rk4"], time.perf_counter() - t0)
+            r["rk4"] = min(r["rk4"], clock() - t0)
+            if not batch_too:
+                continue
             ac = r["ac"]
             t0 = time.perf_counter()
             batch.run_batch(*r["bargs"], dt=0.01, n_steps=batch_steps, lower=ac.limits.lower,
@@ -66,11 +73,20 @@ def measure(rounds: int = 5, n_steps: int = 20_000, n_batch: int = 100,
            for name, r in runs.items()}
     base, f16 = res["derivatives (navion)"], res["DAVE-ML F-16 (f16)"]
     res["ratio_rk4"] = f16["rk4_run_steps_per_s"] / base["rk4_run_steps_per_s"]
-    res["ratio_batch"] = f16["batch_aircraft_steps_per_s"] / base["batch_aircraft_steps_per_s"]
+    if batch_too:
+        res["ratio_batch"] = (f16["batch_aircraft_steps_per_s"]
+                              / base["batch_aircraft_steps_per_s"])
     return res
 
 
 def main():
+    if "--cpu" in sys.argv[1:]:
+        res = measure(rounds=7, n_steps=50_000, clock=time.thread_time, batch_too=False)
+        for name in ("derivatives (navion)", "DAVE-ML F-16 (f16)"):
+            print(f"{name:24s} {res[name]['rk4_run_steps_per_s']:12,.0f} RK4 steps/s "
+                  "(thread CPU)")
+        print(f"F-16 / derivatives: {res['ratio_rk4']:.3f} (rk4_run); target >= 0.50")
+        return
     res = measure()
     print(f"{'aircraft':24s} {'rk4_run steps/s':>16s} {'batch N=100 /s':>16s}")
     for name in ("derivatives (navion)", "DAVE-ML F-16 (f16)"):

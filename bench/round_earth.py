@@ -82,9 +82,11 @@ def checkcases(repeats: int) -> dict:
 
 
 def law_batch(n_aircraft: int, n_steps: int, repeats: int) -> dict:
-    """Case 13p1's closed loop (F-16, F16_control.dml): cl_run against run_batch_law."""
+    """Case 13p1's closed loop (F-16, F16_control.dml): cl_run against run_batch_law, in
+    still air and in moderate Dryden turbulence (each aircraft its own seed), side by side."""
     import flightdyn as fd
     from flightdyn.checkcase import case_scenario
+    from flightdyn.disturbances import Disturbances, Turbulence
     from flightdyn.dynamics import round_fcs as rf
     from flightdyn.scenario import bind_law, trim_start
     from flightdyn.simulate_round import air_parameters, initial_state
@@ -92,22 +94,27 @@ def law_batch(n_aircraft: int, n_steps: int, repeats: int) -> dict:
     start = trim_start(sc)
     law = bind_law(sc, start)
     P, _ = air_parameters(sc.aircraft, start, sc.earth, None)
+    P_turb = np.array([air_parameters(sc.aircraft, start, sc.earth, Disturbances(
+        turbulence=Turbulence("dryden", "moderate", seed=s)), 0.01)[0]
+        for s in range(n_aircraft)])
     E, X0 = sc.earth.pack(), initial_state(start, sc.earth)
     delta = np.zeros((3 * n_steps + 1, len(law.base)))
-    none = np.zeros((1, 0))
     rows = n_steps // 100 + 1
 
     def single():
-        rf.cl_run(X0, law.base, delta, none, P, E, law.L, 0.01, n_steps, 100,
+        rf.cl_run(X0, law.base, delta, P, E, law.L, 0.01, n_steps, 100,
                   np.empty((rows, 14)), np.empty((rows, 4)))
 
-    def batch(parallel):
-        rf.run_batch_law(np.tile(P, (n_aircraft, 1)), E, np.tile(X0, (n_aircraft, 1)),
+    def batch(parallel, Ps):
+        rf.run_batch_law(Ps, E, np.tile(X0, (n_aircraft, 1)),
                          np.tile(law.L, (n_aircraft, 1)), np.tile(law.base, (n_aircraft, 1)),
                          delta, dt=0.01, n_steps=n_steps, save_every=100, parallel=parallel)
 
-    runs = {"single": single, "batch_serial": lambda: batch(False),
-            "batch_parallel": lambda: batch(True)}
+    still = np.tile(P, (n_aircraft, 1))
+    runs = {"single": single, "batch_serial": lambda: batch(False, still),
+            "batch_parallel": lambda: batch(True, still),
+            "batch_serial_turbulence": lambda: batch(False, P_turb),
+            "batch_parallel_turbulence": lambda: batch(True, P_turb)}
     for fn in runs.values():
         fn()
     best = dict.fromkeys(runs, np.inf)
@@ -118,8 +125,10 @@ def law_batch(n_aircraft: int, n_steps: int, repeats: int) -> dict:
             best[name] = min(best[name], time.perf_counter() - t0)
     out = {"aircraft": n_aircraft, "steps": n_steps,
            "single_steps_per_s": n_steps / best["single"]}
-    for name in ("batch_serial", "batch_parallel"):
-        out[f"{name}_aircraft_steps_per_s"] = n_aircraft * n_steps / best[name]
+    for name in runs:
+        if name != "single":
+            out[f"{name}_aircraft_steps_per_s"] = n_aircraft * n_steps / best[name]
+    out["turbulence_ratio_serial"] = best["batch_serial"] / best["batch_serial_turbulence"]
     return out
 
 
@@ -138,6 +147,10 @@ def report(r: dict) -> list[str]:
                      f"steps/s; batch of {lb['aircraft']} "
                      f"{lb['batch_serial_aircraft_steps_per_s']:,.0f} aircraft-steps/s on one "
                      f"thread, {lb['batch_parallel_aircraft_steps_per_s']:,.0f} on all")
+        lines.append(f"  in moderate Dryden turbulence (own seed per aircraft): "
+                     f"{lb['batch_serial_turbulence_aircraft_steps_per_s']:,.0f} on one "
+                     f"thread ({100 * lb['turbulence_ratio_serial']:.0f} % of still air), "
+                     f"{lb['batch_parallel_turbulence_aircraft_steps_per_s']:,.0f} on all")
     return lines
 
 

@@ -17,6 +17,13 @@ def bundled_fcs() -> dict[str, Path]:
     return {p.stem: p for p in sorted((DATA / "fcs").glob("*.toml"))}
 
 
+def bundled_law(name: str) -> Path | None:
+    """The bundled DAVE-ML file of that file name (``F16_control.dml``, ``F16_gnc.dml``:
+    the bundled F-16's control laws), or None."""
+    found = sorted(DATA.glob(f"*/{name}")) if Path(name).name == name and name else []
+    return found[0] if found and found[0].suffix == ".dml" else None
+
+
 def resolve_aircraft(name_or_path: str | Path) -> Path:
     """A path as given if it exists, else the bundled aircraft of that name; a name that is
     neither raises InputError listing the bundled aircraft."""

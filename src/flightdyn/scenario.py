@@ -403,6 +403,9 @@ def _fcs(s: Section, earth: EarthModel, path: Path) -> LawRequest:
     name = s.string("law", required=True)
     law = path.parent / name
     if not law.is_file():
+        from .bundled import bundled_law
+        law = bundled_law(name) or law
+    if not law.is_file():
         raise s.error("law", f"control-law file not found: {law}")
     switches = {}
     for key in ("sas", "autopilot"):

@@ -17,7 +17,7 @@ import numpy as np
 
 from .atmosphere import geopotential, isa
 from .dynamics import round_earth as re_
-from .disturbances.kernels import W_DT
+from .disturbances.kernels import N_DIST, W_DT, time_varying
 from .dynamics.eom import P_AIR
 from .dynamics.params import pack
 from .dynamics.state import CONTROL_NAMES, CONTROL_UNITS, N_CONTROL
@@ -202,9 +202,9 @@ def fly(aircraft, start: GeodeticStart, earth: EarthModel, inputs=(), duration=1
     x0 = initial_state(start, earth)
     t_k = np.arange(n) * dt
     stages = np.column_stack([t_k, t_k + 0.5 * dt, t_k + dt - 1e-9 * dt]).ravel()
-    dist = disturbance_history(P, n, dt)
     if law is not None:
-        return _fly_law(law, x0, stages, P, E, dt, n, save_every, dist)
+        return _fly_law(law, x0, stages, P, E, dt, n, save_every)
+    dist = disturbance_history(P, n, dt)
     controls_rk, _ = _control_history(start.controls, inputs, stages, aircraft.limits)
     if dist is not None:
         controls_rk = np.ascontiguousarray(np.hstack([controls_rk, dist[:3 * n]]))
@@ -224,7 +224,6 @@ def fly(aircraft, start: GeodeticStart, earth: EarthModel, inputs=(), duration=1
 def disturbance_history(P, n: int, dt: float):
     """Turbulence and gusts at the 3 n + 1 control-sample instants, the flat Earth's
     (:func:`flightdyn.disturbances.kernels.disturbance_history`); None in steady air."""
-    from .disturbances.kernels import N_DIST, time_varying
     from .disturbances.kernels import disturbance_history as history
     o = int(P[P_AIR])
     if not time_varying(P, o):
@@ -234,26 +233,25 @@ def disturbance_history(P, n: int, dt: float):
     return out
 
 
-def _fly_law(law, x0, stages, P, E, dt, n, save_every, dist=None):
-    """The closed loop of ``law`` (:func:`flightdyn.dynamics.round_fcs.cl_run`), in the
-    turbulence and gusts ``dist`` (the disturbance history, None in steady air) as the
-    open loop flies them: the controls come back with the disturbance columns behind them."""
+def _fly_law(law, x0, stages, P, E, dt, n, save_every):
+    """The closed loop of ``law`` (:func:`flightdyn.dynamics.round_fcs.cl_run`) in the air
+    of ``P``: its turbulence and gusts are the open loop's disturbance history, made in the
+    loop (:func:`~flightdyn.dynamics.round_fcs.law_loop`), and the controls come back with
+    the disturbance columns behind them."""
     from .dynamics import round_fcs
     X0 = np.concatenate([x0, np.zeros(len(law.states))])
     delta = np.ascontiguousarray(law.command_delta(np.append(stages, n * dt)))
-    dist_rk = np.zeros((1, 0)) if dist is None else np.ascontiguousarray(dist)
+    width = N_CONTROL + (N_DIST if time_varying(P, int(P[P_AIR])) else 0)
     n_rows = n // save_every + 1
     states = np.full((n_rows, len(X0)), np.nan)
-    controls = np.full((n_rows, N_CONTROL), np.nan)
-    status, done, x = round_fcs.cl_run(X0, np.asarray(law.base, float), delta, dist_rk, P, E,
-                                       law.L, dt, n, save_every, states, controls)
+    controls = np.full((n_rows, width), np.nan)
+    status, done, x = round_fcs.cl_run(X0, np.asarray(law.base, float), delta, P, E, law.L,
+                                       dt, n, save_every, states, controls)
     idx = np.arange(n_rows) * save_every
     if status != re_.STATUS_OK:
         count = (done - 1) // save_every + 1
         states, idx = np.vstack([states[:count], x]), np.append(idx[:count], done)
         controls = np.vstack([controls[:count], controls[count - 1]])
-    if dist is not None:
-        controls = np.hstack([controls, dist[3 * idx]])
     return idx * dt, states, controls, status, P, E
 
 

@@ -4,12 +4,15 @@ Earth (docs/montecarlo.md, "Campaigns of a scenario with a control law").
 A dispersion file whose ``[run]`` names a ``scenario`` flies that scenario (aircraft,
 Earth, steady air, trimmed start, control law and its command signals, duration and time
 step) once per sample, with the sample's aircraft (``mass.*``, ``cg.*``, ``propulsion.*``,
-``aero.*``), steady wind (``wind.*``) and start (``initial.*``: the trimmed start plus the
-draw) dispersed.  Each sample is trimmed in its own air with its own aircraft, its law is
-bound there (the trim inputs solved, "trim" commands computed), and the start is then
-perturbed: the law flies the sample back from the perturbed start.  All samples of a chunk
-fly together through :func:`flightdyn.dynamics.round_fcs.run_batch_law`, in parallel over
-aircraft, by the single run's own integration loop.
+``aero.*``), air (``wind.*``, ``turbulence.intensity``, ``gust.<n>.*``) and start
+(``initial.*``: the trimmed start plus the draw) dispersed.  Each sample is trimmed in the
+steady part of its own air with its own aircraft, its law is bound there (the trim inputs
+solved, "trim" commands computed), and the start is then perturbed: the law flies the
+sample back from the perturbed start, through the scenario's turbulence and gusts, with a
+turbulence record of its own (its seed a function of the scenario's seed, the campaign
+seed and the sample index only, as in every campaign: :func:`.air.sample_seed`).  All
+samples of a chunk fly together through :func:`flightdyn.dynamics.round_fcs.run_batch_law`,
+in parallel over aircraft, by the single run's own integration loop.
 
 Metrics are taken at the recorded instants, every ``[record] every`` steps (default: the
 scenario's ``save_every``); ``--replay K`` flies sample K alone through the same kernel and
@@ -28,8 +31,8 @@ import numpy as np
 from ..aircraft.schema import Section
 from ..errors import FlightdynError, InputError, closest
 from .runner import TRIM_COLUMNS, Campaign, ChunkResult
-from .spec import (DEFAULT_PERCENTILES, STATISTICS, Criterion, _channel_list, _criterion,
-                   _dispersions, channel_dimension, is_relative, percentiles, split_metric)
+from .spec import (DEFAULT_PERCENTILES, STATISTICS, Criterion, _air_identity, _channel_list,
+                   _criterion, _dispersions, channel_dimension, is_relative, percentiles, split_metric)
 
 TABLES = ("run", "dispersions", "metrics", "criteria", "record", "plots")
 DEFAULT_METRIC_CHANNELS = ("Vt", "alpha", "beta", "p", "q", "r", "phi", "theta", "h")
@@ -107,7 +110,9 @@ class LawCampaignSpec:
         return self.channel_unit(split_metric(metric)[0])
 
     def identity(self) -> dict:
+        air = self.scenario.disturbances            # its own file, when the scenario names one
         return {"scenario": self.digest, "duration": self.duration, "dt": self.dt,
+                **({"disturbances": _air_identity(air)} if air is not None else {}),
                 "dispersions": [d.identity() for d in self.dispersions],
                 "metric_channels": list(self.metric_channels),
                 "relative_metrics": list(self.relative_metrics),
@@ -157,10 +162,6 @@ def parse_law_campaign(data: dict, aircraft, *, file: str, lines: dict, disturba
     if scenario.fcs is None or not scenario.earth.round:
         raise run.error("scenario", f"{path} has no DAVE-ML control law ([fcs] over a round "
                                     "Earth): a campaign of a scenario flies its law")
-    if scenario.disturbances is not None and scenario.disturbances.time_varying:
-        raise run.error("scenario", f"{path} flies in turbulence or gusts: campaigns with a "
-                                    "control law fly steady air (wind, shear, temperature "
-                                    "offset)")
     if aircraft is not None and aircraft.name != scenario.aircraft.name:
         raise run.error("scenario", f"the scenario flies {scenario.aircraft.name!r}, not "
                                     f"{aircraft.name!r}: give that aircraft")
@@ -228,15 +229,15 @@ def parse_law_campaign(data: dict, aircraft, *, file: str, lines: dict, disturba
 
 def parameters(aircraft, scenario) -> dict:
     """The dispersible parameters of a scenario campaign: the aircraft's, the start's
-    (``initial.*``) and the steady wind's (``wind.*``)."""
+    (``initial.*``) and the air's (``wind.*``, and ``turbulence.intensity`` and
+    ``gust.<n>.*`` of the scenario's turbulence and gusts)."""
     from .air import air_parameters
     from .parameters import Parameter, catalog
     out = {n: p for n, p in catalog(aircraft, {}).items()
            if n.split(".")[0] in AIRCRAFT_GROUPS}
     for key, (_, _, dim, unit) in INITIAL.items():
         out[f"initial.{key}"] = Parameter(f"initial.{key}", dim, unit)
-    out.update({n: p for n, p in air_parameters(_air(scenario)).items()
-                if n.startswith("wind.")})
+    out.update(air_parameters(_air(scenario)))
     return out
 
 
@@ -264,7 +265,7 @@ class LawCampaign(Campaign):
             raise FlightdynError(f"the nominal aircraft does not trim at the scenario's "
                                  f"start: {exc}") from None
         from ..simulate_round import air_parameters
-        P, _ = air_parameters(sc.aircraft, start, sc.earth, sc.disturbances)
+        P, _ = air_parameters(sc.aircraft, start, sc.earth, sc.disturbances, sc.dt)
         return cls(sc.aircraft, spec, seed, start, P, bind_law(sc, start))
 
 
@@ -286,10 +287,10 @@ class LawChunk:
 
 def prepare_law_chunk(campaign: LawCampaign, start: int, stop: int) -> LawChunk:
     """The Python half of a chunk: draws, per-sample aircraft, air, trims, laws, starts."""
-    from .air import nominal_air_value, sample_air
+    from .air import AIR_GROUPS, nominal_air_value, sample_air, sample_seed
     from .parameters import aircraft_problem, nominal_aircraft_value, sample_aircraft
     from ..scenario import bind_law
-    from ..simulate_round import air_parameters, initial_state
+    from ..simulate_round import air_parameters, airspeed_at, initial_state
     from ..trim_round import trim_round
     spec, ac, seed = campaign.spec, campaign.aircraft, campaign.seed
     sc, law0 = spec.scenario, campaign.law
@@ -306,9 +307,18 @@ def prepare_law_chunk(campaign: LawCampaign, start: int, stop: int) -> LawChunk:
                 values[n] = d.values(nominal, draws[n])
             else:
                 values[n], tables[n] = draws[n], nominal
-        elif group == "wind":
+        elif group in AIR_GROUPS:
             values[n] = d.values(nominal_air_value(air, n), draws[n])
     columns = dict(values)
+    air_names = [n for n in values if n.split(".")[0] in AIR_GROUPS]
+    seeds = np.zeros(count, dtype=np.int64)
+    if air.turbulence is not None:            # every sample its own turbulence record
+        seeds = np.array([sample_seed(air.turbulence.seed, seed, start + i)
+                          for i in range(count)], dtype=np.int64)
+        columns["turbulence.seed"] = seeds
+    # a dispersed intensity scales the sigmas of the nominal start's airspeed and altitude
+    nominal_speed = (airspeed_at(campaign.nominal, sc.earth, campaign.P_nominal)
+                     if "turbulence.intensity" in values else 0.0)
     initial = {n: np.full(count, np.nan) for n in by_name if n.startswith("initial.")}
     status = np.array(["ok"] * count, dtype=object)
     message = np.array([""] * count, dtype=object)
@@ -322,7 +332,8 @@ def prepare_law_chunk(campaign: LawCampaign, start: int, stop: int) -> LawChunk:
     for i in range(count):
         ac_vals = {n: (by_name[n].values(tables[n], v[i]) if n in tables else v[i])
                    for n, v in values.items() if n.split(".")[0] in AIRCRAFT_GROUPS}
-        wind_vals = {n: v[i] for n, v in values.items() if n.startswith("wind.")}
+        air_vals = {n: values[n][i] for n in air_names}
+        wind_vals = {n: v for n, v in air_vals.items() if n.startswith("wind.")}
         try:
             ac_i = sample_aircraft(ac, ac_vals) if ac_vals else ac
             problem = aircraft_problem(ac_i)
@@ -332,8 +343,10 @@ def prepare_law_chunk(campaign: LawCampaign, start: int, stop: int) -> LawChunk:
             status[i], message[i] = "invalid", problem
             continue
         aircraft[i] = ac_i
-        air_i = sample_air(air, wind_vals, 0, speed=0.0, altitude=sc.start.h,
-                           span=ac.geometry.b) if wind_vals else sc.disturbances
+        air_i = sc.disturbances
+        if air_vals or air.turbulence is not None:
+            air_i = sample_air(air, air_vals, seeds[i], speed=nominal_speed,
+                               altitude=campaign.nominal.h, span=ac.geometry.b)
         try:
             if ac_i is ac and not wind_vals:
                 start_i, law = campaign.nominal, law0
@@ -347,7 +360,7 @@ def prepare_law_chunk(campaign: LawCampaign, start: int, stop: int) -> LawChunk:
             status[i], message[i] = "trim_failed", str(exc)
             continue
         trims[i] = _trim_row(start_i, sc, ac_i, air_i)
-        P[i] = air_parameters(ac_i, start_i, sc.earth, air_i)[0]
+        P[i] = air_parameters(ac_i, start_i, sc.earth, air_i, sc.dt)[0]
         flown = _perturb(start_i, by_name, draws, i, initial)
         X0[i, :14] = initial_state(flown, sc.earth)
         L[i], base[i] = law.L, law.base
@@ -360,10 +373,11 @@ def prepare_law_chunk(campaign: LawCampaign, start: int, stop: int) -> LawChunk:
 
 
 def _trim_row(start, sc, aircraft, air):
-    """The trim columns (alpha, theta, phi, da, de, dr, dT) of a sample's start."""
+    """The trim columns (alpha, theta, phi, da, de, dr, dT) of a sample's start (in the
+    steady part of its air)."""
     from ..simulate_round import air_parameters, initial_state
     from ..dynamics import round_earth as re_
-    P, _ = air_parameters(aircraft, start, sc.earth, air)
+    P, _ = air_parameters(aircraft, start, sc.earth, None if air is None else air.steady())
     aux = np.empty((1, re_.N_AUX))
     re_.outputs_at(initial_state(start, sc.earth)[None, :],
                    np.asarray(start.controls, float)[None, :], P, sc.earth.pack(),

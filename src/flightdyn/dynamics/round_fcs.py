@@ -3,9 +3,11 @@
 surfaces a compiled DAVE-ML program (:func:`flightdyn.daveml.kernel.run_program`) computes
 from the state at every stage (docs/fcs.md, "DAVE-ML control laws").  The single run
 (:func:`cl_run`) and every aircraft of the batch (:func:`run_batch_law`, in parallel over
-aircraft, each with its own law block, registers and law states) call that one loop; the
-single run also flies the open loop's turbulence and gusts (the disturbance vector behind
-the controls, as :func:`~flightdyn.dynamics.round_earth.rk4_run` takes it).
+aircraft, each with its own law block, registers and law states) call that one loop.  It
+flies the turbulence and gusts of the air block of its own ``P`` (its own seed) as the
+open-loop batches do: the disturbance vector behind the controls, advanced once per step
+by :func:`flightdyn.disturbances.kernels.air_step`, the kernel that makes the open loop's
+disturbance history.
 
 DAVE-ML is algebraic: a control law's integrators and filters are the simulation's.  The
 closed-loop state is ``X = [the 14 round-Earth states, the law's states]``; each law state
@@ -32,6 +34,7 @@ from numba import njit, prange
 from .._jit import kernel
 from ..atmosphere import density_and_sound_speed
 from ..daveml.kernel import PR_INIT, PR_NREGS, run_program
+from ..disturbances.kernels import N_DIST, air_buffers, air_step, time_varying
 from ..earth.geodesy import geodetic_from_ecef
 from ..earth.model import E_A, E_E2, E_OMEGA
 from . import eom
@@ -178,26 +181,28 @@ def cl_dynamics(X, cmd, P, E, L, Xdot, aux, ch, regs, ctrl):
 
 
 @kernel(inline="always")
-def stage_inputs(base, delta, dist, row, cmd, ctrl):
-    """The commands (``base`` plus the signals ``delta`` of control-sample row ``row``) and
-    the disturbance vector of that row behind the controls (``dist`` of no columns: none)."""
+def stage_commands(base, delta, row, cmd):
+    """The commands of control-sample row ``row``: ``base`` plus the signals ``delta``."""
     for j in range(cmd.shape[0]):
         cmd[j] = base[j] + delta[row, j]
-    for j in range(dist.shape[1]):
-        ctrl[N_CONTROL + j] = dist[row, j]
 
 
 @kernel
-def law_loop(X, base, delta, dist, P, E, L, dt, n_steps, save_every, states_out,
-             controls_out):
+def law_loop(X, base, delta, P, E, L, dt, n_steps, save_every, states_out, controls_out):
     """Classical RK4 of the closed loop from ``X`` (in place), one aircraft: the single
     run's and every batch aircraft's integration (:func:`cl_run`, :func:`batch_parallel`).
 
     Control-sample rows (three per step, then t_n: :mod:`.integrators`): commands
-    ``base + delta[row]``, disturbance vectors ``dist[row]`` (``dist`` of no columns in
-    steady air).  One loop around one inlined :func:`cl_dynamics`, as
-    :func:`~.round_earth.rk4_step`; the quaternion renormalised after each step.  Saved
-    rows (every ``save_every`` steps) hold X and the controls the law set at that instant.
+    ``base + delta[row]``.  Turbulence and gusts are those of the air block of ``P``:
+    :func:`~flightdyn.disturbances.kernels.air_buffers` sets up its filters at t = 0 (from
+    its seed), :func:`~flightdyn.disturbances.kernels.air_step` gives the disturbance
+    vectors of t_k, t_k + dt/2 and t_(k+1) once per step, behind the controls of the three
+    stage vectors the law writes its surfaces into (the open loop's disturbance history,
+    :func:`~flightdyn.disturbances.kernels.disturbance_history`, value for value).  One
+    loop around one inlined :func:`cl_dynamics`, as :func:`~.round_earth.rk4_step`; the
+    quaternion renormalised after each step.  Saved rows (every ``save_every`` steps)
+    hold X and the controls the law set at that instant, with the disturbance vector
+    behind them when ``controls_out`` has the columns (zeros in steady air).
     Returns (status, steps done)."""
     n = X.shape[0]
     k1, k2, k3, k4, tmp = np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n)
@@ -206,27 +211,35 @@ def law_loop(X, base, delta, dist, P, E, L, dt, n_steps, save_every, states_out,
     pr = int(L[L_PROGRAM])
     regs = np.empty(int(L[pr + PR_NREGS]))
     law_init(L, regs)
-    ctrl = np.zeros(N_CONTROL + dist.shape[1])
+    o_air = int(P[eom.P_AIR])
+    gusty, nc, z, zh, ze = air_buffers(P, o_air, N_CONTROL)
+    c0, cm, c1 = np.zeros(nc), np.zeros(nc), np.zeros(nc)     # t_k, t_k + dt/2, t_(k+1)
     cmd = np.empty(base.shape[0])
     rows = states_out.shape[0]
+    width = controls_out.shape[1]
     for k in range(n_steps + 1):
         save = k % save_every == 0 and k // save_every < rows
         if k == n_steps and not save:
             break
+        fresh = k < n_steps or k == 0       # at t_n (n > 0): the last step's t_(k+1)
+        if gusty and fresh:
+            air_step(P, o_air, z, k, dt, c0, cm, c1, zh, ze, N_CONTROL)
         for stage in range(4):
             row = 3 * k + (0 if stage == 0 else (1 if stage < 3 else 2))
-            stage_inputs(base, delta, dist, row, cmd, ctrl)
+            stage_commands(base, delta, row, cmd)
             if stage == 0:
+                ctrl = c0 if fresh else c1
                 cl_dynamics(X, cmd, P, E, L, k1, aux, ch, regs, ctrl)
                 if save:
                     states_out[k // save_every, :] = X
-                    for c in range(N_CONTROL):
-                        controls_out[k // save_every, c] = ctrl[c]
+                    for c in range(width):
+                        controls_out[k // save_every, c] = ctrl[c] if c < nc else 0.0
                 if k == n_steps:
                     break
                 kk, h = k1, 0.5 * dt
             else:
                 kk = k2 if stage == 1 else (k3 if stage == 2 else k4)
+                ctrl = cm if stage < 3 else c1
                 cl_dynamics(tmp, cmd, P, E, L, kk, aux, ch, regs, ctrl)
                 h = 0.5 * dt if stage == 1 else dt
             if stage < 3:
@@ -244,21 +257,20 @@ def law_loop(X, base, delta, dist, P, E, L, dt, n_steps, save_every, states_out,
 
 
 @kernel
-def cl_run(X0, base, delta, dist, P, E, L, dt, n_steps, save_every, states_out,
-           controls_out):
+def cl_run(X0, base, delta, P, E, L, dt, n_steps, save_every, states_out, controls_out):
     """One aircraft's closed loop (:func:`law_loop`).  Returns (status, steps done, final X)."""
     X = X0.copy()
-    status, done = law_loop(X, base, delta, dist, P, E, L, dt, n_steps, save_every,
-                            states_out, controls_out)
+    status, done = law_loop(X, base, delta, P, E, L, dt, n_steps, save_every, states_out,
+                            controls_out)
     return status, done, X
 
 
 @kernel
-def law_integrate_one(i, X0, base, delta, dist, P, E, L, dt, n_steps, save_every, records,
-                      controls, status, steps):
+def law_integrate_one(i, X0, base, delta, P, E, L, dt, n_steps, save_every, records, controls,
+                      status, steps):
     X = X0[i].copy()
-    st, done = law_loop(X, base[i], delta, dist, P[i], E, L[i], dt, n_steps, save_every,
-                        records[i], controls[i])
+    st, done = law_loop(X, base[i], delta, P[i], E, L[i], dt, n_steps, save_every, records[i],
+                        controls[i])
     if st != re_.STATUS_OK and done % save_every == 0 and done // save_every < records.shape[1]:
         records[i, done // save_every, :] = X
     status[i] = st
@@ -266,33 +278,36 @@ def law_integrate_one(i, X0, base, delta, dist, P, E, L, dt, n_steps, save_every
 
 
 @njit(cache=True, nogil=True, parallel=True, error_model="numpy")
-def batch_parallel(X0, base, delta, dist, P, E, L, dt, n_steps, save_every, records,
-                   controls, status, steps):
+def batch_parallel(X0, base, delta, P, E, L, dt, n_steps, save_every, records, controls,
+                   status, steps):
     # prange's index is unsigned: as an int64 one compile of law_integrate_one serves both
     for i in prange(X0.shape[0]):
-        law_integrate_one(np.int64(i), X0, base, delta, dist, P, E, L, dt, n_steps,
-                          save_every, records, controls, status, steps)
+        law_integrate_one(np.int64(i), X0, base, delta, P, E, L, dt, n_steps, save_every,
+                          records, controls, status, steps)
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def batch_serial(X0, base, delta, dist, P, E, L, dt, n_steps, save_every, records,
-                 controls, status, steps):
+def batch_serial(X0, base, delta, P, E, L, dt, n_steps, save_every, records, controls,
+                 status, steps):
     for i in range(X0.shape[0]):
-        law_integrate_one(i, X0, base, delta, dist, P, E, L, dt, n_steps, save_every,
-                          records, controls, status, steps)
+        law_integrate_one(i, X0, base, delta, P, E, L, dt, n_steps, save_every, records,
+                          controls, status, steps)
 
 
 def run_batch_law(P, E, X0, L, base, delta, *, dt: float, n_steps: int,
                   save_every: int = 1, parallel: bool = True):
     """Integrate N aircraft, each with its own DAVE-ML control law block, over the Earth
     ``E``, in parallel over aircraft by the single run's :func:`law_loop`: ``P`` (N,
-    n_params) packed parameters (steady air only), ``X0`` (N, 14 + law states), ``L`` (N,
-    len) the laws' packed blocks (one law file: equal lengths), ``base`` (N, n_commands)
-    their commands at t = 0, ``delta`` (3 n_steps + 1, n_commands) the command signals
-    every aircraft shares.  Returns (states (N, rows, 14 + law states), controls (N, rows,
-    4), status (N,), steps done (N,)), rows = n_steps // save_every + 1, NaN after a stop."""
+    n_params) packed parameters, each row with its own air block (steady wind, turbulence
+    with its seed, gusts: :func:`flightdyn.simulate_round.air_parameters`), ``X0`` (N, 14
+    + law states), ``L`` (N, len) the laws' packed blocks (one law file: equal lengths),
+    ``base`` (N, n_commands) their commands at t = 0, ``delta`` (3 n_steps + 1,
+    n_commands) the command signals every aircraft shares.  Returns (states (N, rows, 14
+    + law states), controls (N, rows, 4, or 4 + N_DIST with the disturbance vector behind
+    the surfaces when any aircraft flies turbulence or gusts: zeros for those that do
+    not), status (N,), steps done (N,)), rows = n_steps // save_every + 1, NaN after a
+    stop."""
     from .batch import run_over_aircraft
-    from ..disturbances.kernels import time_varying
     P = np.ascontiguousarray(P, dtype=np.float64)
     X0 = np.ascontiguousarray(X0, dtype=np.float64)
     L = np.ascontiguousarray(L, dtype=np.float64)
@@ -304,20 +319,17 @@ def run_batch_law(P, E, X0, L, base, delta, *, dt: float, n_steps: int,
         raise ValueError(f"P, L and base need one row per aircraft ({n}) and delta "
                          f"(3 n_steps + 1, {base.shape[1] if base.ndim == 2 else '?'}); got "
                          f"{P.shape}, {L.shape}, {base.shape}, {delta.shape}")
-    if any(time_varying(P[i], int(P[i, eom.P_AIR])) for i in range(n)):
-        raise ValueError("the DAVE-ML law batch flies in steady air (wind, shear, "
-                         "temperature offset); turbulence and gusts with a control law fly "
-                         "one aircraft at a time (flightdyn.simulate)")
     save_every = int(save_every)
     if save_every < 1:
         raise ValueError("save_every must be a positive integer")
     rows = n_steps // save_every + 1
+    gusty = any(time_varying(P[i], int(P[i, eom.P_AIR])) for i in range(n))
     records = np.full((n, rows, X0.shape[1]), np.nan)
-    controls = np.full((n, rows, N_CONTROL), np.nan)
+    controls = np.full((n, rows, N_CONTROL + (N_DIST if gusty else 0)), np.nan)
     status = np.empty(n, dtype=np.int64)
     steps = np.empty(n, dtype=np.int64)
-    args = (X0, base, delta, np.zeros((1, 0)), P, np.ascontiguousarray(E, dtype=np.float64),
-            L, float(dt), int(n_steps), save_every, records, controls, status, steps)
+    args = (X0, base, delta, P, np.ascontiguousarray(E, dtype=np.float64), L, float(dt),
+            int(n_steps), save_every, records, controls, status, steps)
     run_over_aircraft(batch_parallel if parallel else batch_serial, n, args, parallel)
     return records, controls, status, steps
 

@@ -29,7 +29,7 @@ def short13p1():
 
 
 def _batch_inputs(sc, start, law, air=None):
-    P, _ = air_parameters(sc.aircraft, start, sc.earth, air)
+    P, _ = air_parameters(sc.aircraft, start, sc.earth, air, sc.dt)
     X0 = np.concatenate([initial_state(start, sc.earth), np.zeros(len(law.states))])
     n = round(sc.duration / sc.dt)
     t_k = np.arange(n) * sc.dt
@@ -163,16 +163,3 @@ def test_a_scenario_without_a_control_law_is_refused(tmp_path, f16):
     path.write_text(f'[run]\nscenario = "{case_scenario("11")}"\n')
     with pytest.raises(InputError, match="has no DAVE-ML control law"):
         load_campaign(path, f16)
-
-
-def test_law_batch_refuses_time_varying_air(short13p1):
-    from flightdyn.disturbances.model import Gust
-    sc = short13p1
-    start = trim_start(sc)
-    law = bind_law(sc, start)
-    air = Disturbances(gusts=(Gust(axis="w", amplitude=1.0, length=50.0, start=1.0),))
-    P, X0, delta, n = _batch_inputs(sc, start, law, air)
-    with pytest.raises(ValueError, match="steady air"):
-        rf.run_batch_law(P[None], sc.earth.pack(), X0[None], law.L[None], law.base[None],
-                         delta, dt=sc.dt, n_steps=n)
-

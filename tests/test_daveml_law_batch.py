@@ -85,49 +85,71 @@ def campaign(f16):
     return Campaign.create(f16, load_campaign(CAMPAIGN, f16), seed=7)
 
 
-@pytest.fixture(scope="module")
-def summary(campaign, tmp_path_factory):
-    out = tmp_path_factory.mktemp("law_mc")
+def four_samples(campaign, out):
+    """The summary of the campaign's first 4 samples, in chunks of 3 + 1: all fly."""
     res = run_campaign(campaign, 4, out, chunk_size=3, plots=False)
     assert res.counts == {"ok": 4}
     return pq.read_table(out / "summary.parquet").to_pydict()
+
+
+def chunkings_agree(campaign, summary, names):
+    """The 3 + 1 chunks of ``summary``, one chunk of 4 (in parallel) and single samples
+    (serially) give the same ``names`` columns, exactly."""
+    whole = run_chunk(campaign, 0, 4, parallel=True).columns
+    for k in range(4):
+        alone = run_chunk(campaign, k, k + 1, parallel=False).columns
+        for name in names:
+            assert summary[name][k] == whole[name][k] == alone[name][0], name
+
+
+@pytest.fixture(scope="module")
+def summary(campaign, tmp_path_factory):
+    return four_samples(campaign, tmp_path_factory.mktemp("law_mc"))
 
 
 def test_law_campaign_results_do_not_depend_on_chunking(campaign, summary):
     """Chunks of 3 + 1 (in the summary), one chunk of 4 and single samples agree exactly:
     each sample's draws, trim, law and flight depend on (seed, index) only; the samples
     differ (their mass, CG, wind and start are dispersed)."""
-    whole = run_chunk(campaign, 0, 4, parallel=True).columns
-    for k in range(4):
-        alone = run_chunk(campaign, k, k + 1, parallel=False).columns
-        for name in ("mass.mass", "wind.speed", "initial.phi", "h_max_change", "phi_absmax",
-                     "de_min", "lat_final", "trim.theta"):
-            assert summary[name][k] == whole[name][k] == alone[name][0], name
+    chunkings_agree(campaign, summary, ("mass.mass", "wind.speed", "initial.phi",
+                                        "h_max_change", "phi_absmax", "de_min", "lat_final",
+                                        "trim.theta"))
     assert len(set(summary["h_final_change"])) == 4
     # the autopilot flies every sample up its 100 ft step (30.48 m), overshoot < 10 ft
     assert np.allclose(summary["h_max_change"], 100 * FT, atol=10 * FT)
 
 
-def test_replay_is_exactly_the_summary_row(campaign, summary):
+def replay_matches_summary(campaign, summary, k, metrics):
     """--replay K flies sample K alone through the same kernel: the extremes and final
-    values of its history are its summary metrics, bit for bit."""
-    history, row = replay(campaign, 2)
-    assert history.time[-1] == pytest.approx(20.0)
-    for metric in ("h_max", "phi_absmax", "de_min", "dT_max", "Vt_final", "lat_final"):
+    values of its history are its summary metrics, bit for bit.  Returns (history, row)."""
+    history, row = replay(campaign, k)
+    for metric in metrics:
         channel, stat = metric.rsplit("_", 1)
         v = history[channel]
         value = {"max": v.max(), "min": v.min(), "absmax": np.abs(v).max(),
                  "final": v[-1]}[stat]
-        assert value == summary[metric][2] == row[metric], metric
+        assert value == summary[metric][k] == row[metric], metric
+    return history, row
+
+
+def dask_summary(campaign, n, out):
+    """The summary of the campaign's first n samples on a one-worker Dask LocalCluster."""
+    pytest.importorskip("distributed")
+    from flightdyn.campaign import DaskExecutor
+    with DaskExecutor(workers=1) as ex:
+        run_campaign(campaign, n, out, chunk_size=2, executor=ex, plots=False)
+    return pq.read_table(out / "summary.parquet").to_pydict()
+
+
+def test_replay_is_exactly_the_summary_row(campaign, summary):
+    history, row = replay_matches_summary(campaign, summary, 2, (
+        "h_max", "phi_absmax", "de_min", "dT_max", "Vt_final", "lat_final"))
+    assert history.time[-1] == pytest.approx(20.0)
     assert row["h_max_change"] == summary["h_max_change"][2]
 
 
 def test_law_campaign_on_a_dask_local_cluster_equals_in_process(campaign, summary, tmp_path):
-    pytest.importorskip("distributed")
-    from flightdyn.campaign import DaskExecutor
-    with DaskExecutor(workers=1) as ex:
-        run_campaign(campaign, 4, tmp_path, chunk_size=2, executor=ex, plots=False)
-    dask = pq.read_table(tmp_path / "summary.parquet").to_pydict()
+    dask = dask_summary(campaign, 4, tmp_path)
     for name in ("h_max_change", "phi_absmax", "lat_final", "mass.mass", "pass"):
         assert dask[name] == summary[name], name
 

@@ -8,11 +8,10 @@ import math
 from pathlib import Path
 
 import numpy as np
-import pyarrow.parquet as pq
 import pytest
 
 import flightdyn as fd
-from flightdyn.campaign import Campaign, load_campaign, replay, run_campaign, run_chunk
+from flightdyn.campaign import Campaign, load_campaign
 from flightdyn.campaign.air import sample_seed
 from flightdyn.checkcase import case_scenario
 from flightdyn.disturbances import Disturbances, Gust, Turbulence, Wind
@@ -21,7 +20,8 @@ from flightdyn.dynamics import round_fcs as rf
 from flightdyn.dynamics.eom import P_AIR
 from flightdyn.scenario import bind_law, trim_start
 from flightdyn.simulate_round import ROUND_OUTPUT_NAMES, air_parameters, airspeed_at, outputs
-from test_daveml_law_batch import _batch_inputs
+from test_daveml_law_batch import (_batch_inputs, chunkings_agree, dask_summary, four_samples,
+                                   replay_matches_summary)
 
 EXAMPLE = Path("examples/dispersions_f16_autopilot_turbulence.toml")
 GUST = Gust(axis="w", amplitude=3.0, length=60.0, start=1.0)
@@ -180,45 +180,28 @@ def campaign(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def summary(campaign, tmp_path_factory):
-    out = tmp_path_factory.mktemp("law_turbulence_mc")
-    res = run_campaign(campaign, 4, out, chunk_size=3, plots=False)
-    assert res.counts == {"ok": 4}
-    return pq.read_table(out / "summary.parquet").to_pydict()
+    return four_samples(campaign, tmp_path_factory.mktemp("law_turbulence_mc"))
 
 
 def test_law_campaign_in_turbulence_does_not_depend_on_chunking(campaign, summary):
     """Chunks of 3 + 1, one chunk of 4 and single samples agree exactly; each sample's
     turbulence seed is the flat campaigns' function of (file seed, campaign seed, index),
     and the samples fly different air."""
-    whole = run_chunk(campaign, 0, 4, parallel=True).columns
-    names = ("turbulence.seed", "turbulence.intensity", "gust.1.amplitude", "w_g_absmax",
-             "h_max_change", "phi_absmax", "de_min", "alpha_max", "lat_final")
-    for k in range(4):
-        alone = run_chunk(campaign, k, k + 1, parallel=False).columns
-        for name in names:
-            assert summary[name][k] == whole[name][k] == alone[name][0], name
+    chunkings_agree(campaign, summary, (
+        "turbulence.seed", "turbulence.intensity", "gust.1.amplitude", "w_g_absmax",
+        "h_max_change", "phi_absmax", "de_min", "alpha_max", "lat_final"))
     assert summary["turbulence.seed"] == [sample_seed(13, 3, k) for k in range(4)]
     assert len(set(summary["w_g_absmax"])) == 4 and len(set(summary["phi_absmax"])) == 4
 
 
 def test_law_campaign_replay_in_turbulence_is_the_summary_row(campaign, summary):
-    history, row = replay(campaign, 2)
+    history, row = replay_matches_summary(campaign, summary, 2, (
+        "w_g_absmax", "w_g_max", "h_max", "phi_absmax", "de_min", "alpha_max", "Vt_final"))
     assert history.time[-1] == pytest.approx(8.0)
-    for metric in ("w_g_absmax", "w_g_max", "h_max", "phi_absmax", "de_min", "alpha_max",
-                   "Vt_final"):
-        channel, stat = metric.rsplit("_", 1)
-        v = history[channel]
-        value = {"max": v.max(), "min": v.min(), "absmax": np.abs(v).max(),
-                 "final": v[-1]}[stat]
-        assert value == summary[metric][2] == row[metric], metric
     assert row["turbulence.seed"] == summary["turbulence.seed"][2]
 
 
 def test_law_campaign_in_turbulence_on_dask_equals_in_process(campaign, summary, tmp_path):
-    pytest.importorskip("distributed")
-    from flightdyn.campaign import DaskExecutor
-    with DaskExecutor(workers=1) as ex:
-        run_campaign(campaign, 4, tmp_path, chunk_size=2, executor=ex, plots=False)
-    dask = pq.read_table(tmp_path / "summary.parquet").to_pydict()
+    dask = dask_summary(campaign, 4, tmp_path)
     for name in ("turbulence.seed", "w_g_absmax", "h_max_change", "phi_absmax", "pass"):
         assert dask[name] == summary[name], name

@@ -32,7 +32,8 @@ from ..aircraft.schema import Section
 from ..errors import FlightdynError, InputError, closest
 from .runner import TRIM_COLUMNS, Campaign, ChunkResult
 from .spec import (DEFAULT_PERCENTILES, STATISTICS, Criterion, _air_identity, _channel_list,
-                   _criterion, _dispersions, channel_dimension, is_relative, percentiles, split_metric)
+                   _criterion, _dispersions, channel_dimension, is_relative, percentiles,
+                   split_metric)
 
 TABLES = ("run", "dispersions", "metrics", "criteria", "record", "plots")
 DEFAULT_METRIC_CHANNELS = ("Vt", "alpha", "beta", "p", "q", "r", "phi", "theta", "h")

@@ -2,7 +2,7 @@
 Earth (docs/montecarlo.md, "Campaigns of a scenario with a control law").
 
 A dispersion file whose ``[run]`` names a ``scenario`` flies that scenario (aircraft,
-Earth, steady air, trimmed start, control law and its command signals, duration and time
+Earth, air, trimmed start, control law and its command signals, duration and time
 step) once per sample, with the sample's aircraft (``mass.*``, ``cg.*``, ``propulsion.*``,
 ``aero.*``), air (``wind.*``, ``turbulence.intensity``, ``gust.<n>.*``) and start
 (``initial.*``: the trimmed start plus the draw) dispersed.  Each sample is trimmed in the

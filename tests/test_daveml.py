@@ -288,3 +288,31 @@ def test_complex_step_through_tables_extrapolation_and_functions():
     assert far["clamp"].imag / h == 0.0 and far["ext"].real == pytest.approx(7.0, abs=1e-15)
     # m_atan2 = atan2(z, -x): d/dx = z / (x^2 + z^2)
     assert d["m_atan2"].imag / h == pytest.approx(z / (x * x + z * z), rel=1e-12)
+
+
+@pytest.mark.parametrize("path", FILES, ids=lambda p: p.name)
+def test_fused_instructions_compute_what_the_unfused_program_does(path, monkeypatch):
+    """Fusing a producer with the multiply-add that reads it changes no value: every
+    variable of the program bit for bit equal to the unfused program's, for real inputs
+    and with a complex step on each input (random values around the file's check shots)."""
+    model = read_daveml(path)
+    fused = Program(model, list(model.variables))
+    import flightdyn.daveml.program as pg
+    monkeypatch.setattr(pg, "_fuse", lambda ops, data: ops)
+    plain = Program(model, list(model.variables))
+    if path.name == "F16_aero.dml":
+        assert (len(plain.ops), len(fused.ops)) == (63, 41)
+    rng = np.random.default_rng(3)
+    shots = [{s.name: s.value for s in shot.inputs} for shot in model.checks] or [{}]
+    names = [v.name for v in model.inputs]
+    for k in range(40):
+        base = shots[k % len(shots)]
+        x = {n: base.get(n, 1.0) * rng.uniform(0.5, 1.5) + rng.normal(0.0, 0.5)
+             for n in names}
+        cases = [x] + ([{**x, names[k % len(names)]: x[names[k % len(names)]] + 1e-20j}]
+                       if names else [])
+        for inputs in cases:
+            a, b = fused.evaluate(inputs), plain.evaluate(inputs)
+            for v in a:
+                same = np.array_equal(np.asarray(a[v]), np.asarray(b[v]), equal_nan=True)
+                assert same, (path.name, v, a[v], b[v])

@@ -326,13 +326,14 @@ class Program:
 
 _PRODUCERS = {kr.OP_TABLE1: kr.OP_TABLE1_FACTOR, kr.OP_TABLE2: kr.OP_TABLE2_FACTOR,
               kr.OP_MULADD: kr.OP_MULADD_FACTOR, kr.OP_DIV: kr.OP_DIV_FACTOR}
+_PRODUCER_OF = {fused: op for op, fused in _PRODUCERS.items()}
 
 
 def _operands(ins, data):
     """(registers read, registers written) by one instruction."""
     op, out, a, b, c = int(ins[0]), int(ins[1]), int(ins[2]), int(ins[3]), int(ins[4])
     if op >= kr.OP_FUSED:
-        producer = list(_PRODUCERS)[(op - kr.OP_FUSED) // 2]
+        producer = _PRODUCER_OF[op - (op - kr.OP_FUSED) % 2]     # its FACTOR form
         reads, writes = _operands([producer] + list(ins[1:5]) + [0.0] * 3, data)
         return reads + (int(ins[5]), int(ins[6])), writes + (int(ins[7]),)
     if op == kr.OP_LOOKUP:

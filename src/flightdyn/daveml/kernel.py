@@ -7,11 +7,11 @@ already in dependency order.  Table lookups are split as S-119 suggests: a break
 lookup (``OP_LOOKUP``: interval index and fraction of one input in one breakpoint set,
 with the function's limits, extrapolation and interpolation) shared by every table over
 that set, then the table's interpolation from those (``OP_TABLE1``, ``OP_TABLE2``,
-``OP_TABLEN``).  A table interpolation or multiply-add whose value feeds one multiply-add
-is fused with it into one instruction (``OP_FUSED`` ...: the interpreter costs per
-instruction, not per flop).  The registers take the type of the inputs, so the kernel is complex-step
-safe: comparisons, ``abs``, ``min``/``max``, ``floor`` and the lookups branch on real
-parts and carry the perturbation through the arithmetic.
+``OP_TABLEN``).  A table interpolation, multiply-add or division whose value feeds one
+multiply-add is fused with it into one instruction (``OP_FUSED`` ...: the interpreter
+costs per instruction, not per flop).  The registers take the type of the inputs, so the
+kernel is complex-step safe: comparisons, ``abs``, ``min``/``max``, ``floor`` and the
+lookups branch on real parts and carry the perturbation through the arithmetic.
 
 Program block layout, offsets from its start ``p``: ``[n_regs, n_ops, init offset, ops
 offset, data...]``; ``K[p + init : p + init + n_regs]`` are the registers' initial values
@@ -291,8 +291,9 @@ def _scalar_op(op, x, y):
 # Block layout, offsets from its start o: [force-axes code, moment-axes code, program
 # offset, n_inputs, inputs offset, needs altitude / sound speed, 6 output registers (-1:
 # none), 6 output scales (to SI), moment-transfer flag, CM position wrt the moment
-# reference (3, m, body axes), register area offset (n_regs + N_CHANNEL_REGS)]; inputs are (register, channel, scale) triples: the register
-# gets scale * channel (SI to the model's units, with the map's sign).
+# reference (3, m, body axes), register area offset (n_regs + N_CHANNEL_REGS long)];
+# inputs are (register, channel, scale) triples: the register gets scale * channel (SI to
+# the model's units, with the map's sign).
 
 CHANNELS = ("vt", "alpha", "beta", "p", "q", "r", "da", "de", "dr", "throttle", "mach",
             "rho", "qbar", "h", "a")

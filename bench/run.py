@@ -17,7 +17,8 @@ to the targets of docs/performance.md:
   (sensitivities by complex step through the kernels), and an equation-error fit of the
   same 10 coefficients;
 * start-up: ``import flightdyn`` in a fresh process (and whether it loaded numba, scipy,
-  matplotlib, Dask, pyarrow or optvl), the warm ``flightdyn trim`` wall time;
+  matplotlib, Dask, pyarrow or optvl), the warm ``flightdyn trim`` wall time (median of
+  fresh processes, with the load average and whether the trim imported numba);
 * cold compilation: with an empty kernel cache, the wall time of a first ``flightdyn trim``,
   ``simulate``, ``demo`` and ``montecarlo`` (the batch kernel);
 * thread scaling: the batch kernel at 1 and 2 threads in the same process, with the load
@@ -337,26 +338,41 @@ def _flightdyn_command():
     return [str(script)] if script.exists() else [sys.executable, "-m", "flightdyn.cli"]
 
 
+_LOADED = ("import sys; import flightdyn.cli as c; c.main(['trim', 'navion', '--speed', "
+           "'176ft/s', '--json']); print(sorted(m for m in ('numba', 'scipy') "
+           "if m in sys.modules), file=sys.stderr)")
+
+
 def cli_trim_wall(repeats: int) -> dict:
+    """The wall time of ``flightdyn trim navion ... --json`` in fresh processes, warm
+    caches (kernels and Python bytecode; also without bytecode, as under
+    PYTHONDONTWRITEBYTECODE=1, where every process compiles flightdyn's sources), with the
+    load average around the runs and what the trim process imported."""
     cmd = _flightdyn_command() + ["trim", "navion", "--speed", "176ft/s", "--json"]
-    subprocess.run(cmd, check=True, capture_output=True)           # warm the kernel cache
-    times = []
-    for _ in range(repeats):
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+    nobytecode = {**env, "PYTHONDONTWRITEBYTECODE": "1"}
+
+    def wall(args, environ):
         t0 = time.perf_counter()
-        subprocess.run(cmd, check=True, capture_output=True)
-        times.append(time.perf_counter() - t0)
-    imp = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        subprocess.run([sys.executable, "-c", "import flightdyn"], check=True)
-        imp.append(time.perf_counter() - t0)
-    bare = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        subprocess.run([sys.executable, "-c", "pass"], check=True)
-        bare.append(time.perf_counter() - t0)
+        subprocess.run(args, check=True, capture_output=True, env=environ)
+        return time.perf_counter() - t0
+
+    wall(cmd, env)                                  # warm the caches
+    load_before = os.getloadavg()
+    times = [wall(cmd, env) for _ in range(repeats)]
+    load_after = os.getloadavg()
+    plain = [wall(cmd, nobytecode) for _ in range(repeats)]
+    imp = [wall([sys.executable, "-c", "import flightdyn"], env) for _ in range(repeats)]
+    bare = [wall([sys.executable, "-c", "pass"], env) for _ in range(repeats)]
+    loaded = subprocess.run([sys.executable, "-c", _LOADED], check=True, capture_output=True,
+                            text=True, env=env).stderr.strip().splitlines()[-1]
     return {"command": " ".join(["flightdyn"] + cmd[-5:]),
             "wall_s_best": min(times), "wall_s_median": statistics.median(times),
+            "wall_s_all": times,
+            "loadavg_before": " ".join(f"{v:.2f}" for v in load_before),
+            "loadavg_after": " ".join(f"{v:.2f}" for v in load_after),
+            "heavy_modules_loaded": loaded,
+            "no_bytecode_wall_s_median": statistics.median(plain),
             "import_flightdyn_wall_s_median": statistics.median(imp),
             "python_startup_wall_s_median": statistics.median(bare)}
 
@@ -646,7 +662,10 @@ def print_report(r: dict) -> None:
     c = r.get("cli_trim")
     if c:
         print(f"`{c['command']}`  {c['wall_s_best']:.3f} s best, {c['wall_s_median']:.3f} s "
-              f"median wall (target < {TARGETS['cli_trim_s']:.1f} s); the process `import "
+              f"median wall (target < {TARGETS['cli_trim_s']:.1f} s), load average "
+              f"{c['loadavg_before']} -> {c['loadavg_after']}; loaded "
+              f"{c['heavy_modules_loaded']}; without bytecode caching "
+              f"{c['no_bytecode_wall_s_median']:.3f} s; the process `import "
               f"flightdyn` {c['import_flightdyn_wall_s_median']:.3f} s, bare python "
               f"{c['python_startup_wall_s_median']:.3f} s")
     st = r.get("startup")

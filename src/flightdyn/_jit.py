@@ -1,5 +1,17 @@
 """The one numba decorator every flight kernel uses, and where its disk cache lives.
 
+A kernel is compiled on its first compiled use, not when it is defined: ``@kernel`` keeps
+the Python function in a :class:`Kernel`, and numba is imported (0.5-0.7 s) and its CPU
+target initialised (0.6-0.7 s more) only when a kernel is first called compiled.  The same
+Python function is what numba compiles and, inside :func:`interpreted`, what runs as plain
+Python with numpy: one copy of the physics, two ways to execute it.  A lone trim runs it
+interpreted (docs/performance.md, "Command wall time"), so it never imports numba.
+
+numba sees a :class:`Kernel` as the dispatcher it stands for (``_numba_type_``), wherever it
+is held: a module global, a module attribute, a tuple.  Compiled code never calls back into
+the Python object, and a call from Python goes through ``Kernel.__call__`` to the
+dispatcher (about 0.1 us more than calling the dispatcher itself).
+
 Kernels are cached to disk with the numpy error model (division by zero gives inf/nan
 instead of raising, no per-division checks).  numba invalidates a cached function only
 when its own source file changes, not when a kernel it calls (in another module) does; so
@@ -8,31 +20,33 @@ kernel starts a fresh cache instead of running stale machine code.  The director
 ``$FLIGHTDYN_CACHE_DIR`` or ``$XDG_CACHE_HOME/flightdyn`` (default ``~/.cache/flightdyn``),
 one subfolder per source hash.
 
-Two rules keep the machine code honest:
+Two rules keep the machine code honest (:mod:`flightdyn._kernel_cache`):
 
 * the hashed directory is the only place kernels are cached: when it cannot be written
   (read-only, under a file, in /proc), the kernels compile without a persistent cache and
-  one warning says so; numba's own fall-back to the package's ``__pycache__`` (keyed by
-  one file's time stamp only, so it can run code compiled from other sources) is never used;
+  one warning says so (when the first kernel compiles); numba's own fall-back to the
+  package's ``__pycache__`` (keyed by one file's time stamp only, so it can run code
+  compiled from other sources) is never used;
 * every cache file carries a SHA-256 of its contents: a truncated, zeroed or scrambled file
   is discarded with a one-line notice and the kernel recompiled.
+
+The few modules that use numba directly (``prange``, a plain ``njit``) import it from here
+(``from flightdyn._jit import njit, prange``), so the cache directory is set before they
+decorate anything.
 """
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import os
-import pickle
 import sys
 import tempfile
+import threading
+from contextlib import contextmanager
 from pathlib import Path
 
-import numba
-from numba import njit
-from numba.core import caching
-
 _PACKAGE = Path(__file__).parent
-_MAGIC = b"flightdyn-kernel-cache-1\n"
 
 
 def _source_hash() -> str:
@@ -44,7 +58,8 @@ def _source_hash() -> str:
         text = path.read_bytes()
         rel = path.relative_to(_PACKAGE)
         if (b"@kernel" in text or rel.parts[0] in core
-                or rel.name in ("_jit.py", "atmosphere.py", "complex_step.py")):
+                or rel.name in ("_jit.py", "_kernel_cache.py", "atmosphere.py",
+                                "complex_step.py")):
             digest.update(path.relative_to(_PACKAGE).as_posix().encode())
             digest.update(text)
     return digest.hexdigest()[:16]
@@ -83,107 +98,142 @@ def _say(text: str) -> None:
     print(f"flightdyn: {text}", file=sys.stderr, flush=True)
 
 
-CACHE_DIR = cache_dir()
-_PROBLEM = _unwritable(CACHE_DIR)
-CACHE_ENABLED = not _PROBLEM
-if CACHE_ENABLED:
-    numba.config.CACHE_DIR = str(CACHE_DIR)
-    _prune(CACHE_DIR.parent, CACHE_DIR)
-else:
-    _say(f"warning: the kernel cache directory {CACHE_DIR} cannot be written ({_PROBLEM}); "
-         "compiling without a persistent cache (set FLIGHTDYN_CACHE_DIR to a writable "
-         "directory to keep compiled kernels)")
+@functools.cache
+def _cache_state() -> tuple[Path, str]:
+    """(the hashed cache directory, why it cannot be written or ''): the module's
+    ``CACHE_DIR`` and ``CACHE_ENABLED``, found on first use (hashing the sources takes
+    10-40 ms, which a run that compiles nothing need not pay)."""
+    path = cache_dir()
+    return path, _unwritable(path)
 
 
-class _Corrupt(Exception):
-    pass
+_LOCK = threading.RLock()
+_NUMBA = None           # the numba module, once configured (:func:`_numba`)
+_HOOKS = []             # run once numba is imported, before anything compiles
+_MODE = threading.local()       # .python: kernels called in this thread run interpreted
 
 
-def _seal(payload: bytes) -> bytes:
-    return _MAGIC + hashlib.sha256(payload).digest() + payload
+def on_numba_import(hook):
+    """Decorator: run ``hook()`` once numba is imported, before the first compile (at once
+    if it is already): where numba ``overload``s of the kernels' helper functions are
+    registered (:mod:`flightdyn.complex_step`)."""
+    with _LOCK:
+        if _NUMBA is None:
+            _HOOKS.append(hook)
+        else:
+            hook()
+    return hook
 
 
-def _unseal(raw: bytes, path: str) -> bytes:
-    n = len(_MAGIC)
-    payload = raw[n + 32:]
-    if raw[:n] != _MAGIC or hashlib.sha256(payload).digest() != raw[n:n + 32]:
-        raise _Corrupt(path)
-    return payload
+def _numba():
+    """numba, imported and pointed at the hashed cache directory (once per process)."""
+    global _NUMBA
+    if _NUMBA is None:
+        with _LOCK:
+            if _NUMBA is None:
+                import numba
+                where, problem = _cache_state()
+                if not problem:
+                    numba.config.CACHE_DIR = str(where)
+                    _prune(where.parent, where)
+                else:
+                    _say(f"warning: the kernel cache directory {where} cannot be written "
+                         f"({problem}); compiling without a persistent cache (set "
+                         "FLIGHTDYN_CACHE_DIR to a writable directory to keep compiled "
+                         "kernels)")
+                for hook in _HOOKS:
+                    hook()
+                _HOOKS.clear()
+                _NUMBA = numba
+    return _NUMBA
 
 
-class _CheckedCacheFile(caching.IndexDataCacheFile):
-    """numba's index and data files, each sealed with the SHA-256 of its contents."""
-
-    def _load_index(self):
-        try:
-            with open(self._index_path, "rb") as f:
-                raw = f.read()
-        except FileNotFoundError:
-            return {}
-        version, stamp, overloads = pickle.loads(_unseal(raw, self._index_path))
-        return overloads if (version, stamp) == (self._version, self._source_stamp) else {}
-
-    def _save_index(self, overloads):
-        payload = pickle.dumps((self._version, self._source_stamp, overloads), protocol=-1)
-        with self._open_for_write(self._index_path) as f:
-            f.write(_seal(payload))
-
-    def _load_data(self, name):
-        path = self._data_path(name)
-        with open(path, "rb") as f:
-            return pickle.loads(_unseal(f.read(), path))
-
-    def _save_data(self, name, data):
-        with self._open_for_write(self._data_path(name)) as f:
-            f.write(_seal(self._dump(data)))
-
-    def discard(self):
-        """Remove this function's index and data files."""
-        prefix = self._index_name[:-len(".nbi")]
-        for entry in os.scandir(self._cache_path):
-            if entry.name.startswith(prefix):
-                Path(entry.path).unlink(missing_ok=True)
+def __getattr__(name):
+    """``CACHE_DIR`` (the hashed directory) and ``CACHE_ENABLED`` (whether it can be
+    written), found on first use; ``numba``, ``njit`` and ``prange`` for the modules that
+    use numba directly, configured first (module docstring)."""
+    if name == "CACHE_DIR":
+        return _cache_state()[0]
+    if name == "CACHE_ENABLED":
+        return not _cache_state()[1]
+    if name in ("numba", "njit", "prange"):
+        numba = _numba()
+        return numba if name == "numba" else getattr(numba, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
-class _Impl(caching.CompileResultCacheImpl):
-    _locator_classes = [caching.UserProvidedCacheLocator]     # the hashed directory only
+@contextmanager
+def interpreted():
+    """Inside, every kernel called from Python (in this thread) runs its Python source with
+    numpy instead of compiled machine code, and so do the kernels it calls: numba is neither
+    imported nor asked to compile.  Floating-point errors give inf/nan silently, as numba's
+    numpy error model does.  Results agree with the compiled kernels to rounding (the
+    elementary functions are numpy's rather than numba's)."""
+    import numpy as np
+    before = getattr(_MODE, "python", False)
+    _MODE.python = True
+    try:
+        with np.errstate(all="ignore"):
+            yield
+    finally:
+        _MODE.python = before
 
 
-class _KernelCache(caching.FunctionCache):
-    """A FunctionCache in the hashed directory with sealed files (module docstring)."""
+class Kernel:
+    """A flight kernel: the Python function (``py_func``) and, made on first compiled use,
+    its numba dispatcher with the sealed disk cache (``dispatcher``).  Calling it calls the
+    dispatcher, or the Python function inside :func:`interpreted`; numba types it as the
+    dispatcher; other attributes (``signatures``, ``stats``, ``_cache``, ...) are the
+    dispatcher's."""
 
-    _impl_class = _Impl
+    def __init__(self, fn, options):
+        functools.update_wrapper(self, fn)
+        self.py_func = fn
+        self._options = options
+        self._dispatcher = None
 
-    def __init__(self, py_func):
-        super().__init__(py_func)
-        base = self._cache_file
-        self._cache_file = _CheckedCacheFile(cache_path=self._cache_path,
-                                             filename_base=self._impl.filename_base,
-                                             source_stamp=base._source_stamp)
+    @property
+    def dispatcher(self):
+        d = self._dispatcher
+        if d is None:
+            with _LOCK:
+                if self._dispatcher is None:
+                    njit = _numba().njit
+                    self._dispatcher = _with_cache(njit(**self._options)(self.py_func))
+                d = self._dispatcher
+        return d
 
-    def load_overload(self, sig, target_context):
-        try:
-            return super().load_overload(sig, target_context)
-        except Exception as exc:                   # corrupt, truncated, from another numba
-            where = exc.args[0] if isinstance(exc, _Corrupt) else self._cache_file._index_path
-            _say(f"notice: discarded a corrupt kernel cache file ({where}); recompiling")
-            try:
-                self._cache_file.discard()
-            except OSError:
-                pass
-            return None
+    @property
+    def _numba_type_(self):
+        return self.dispatcher._numba_type_
 
-    def save_overload(self, sig, data):
-        try:
-            super().save_overload(sig, data)
-        except OSError:             # the directory went away or filled up: run uncached
-            pass
+    @property
+    def targetoptions(self):            # what numba's inlining pass reads
+        return self.dispatcher.targetoptions
+
+    def __call__(self, *args, **kwargs):
+        if getattr(_MODE, "python", False):
+            return self.py_func(*args, **kwargs)
+        d = self._dispatcher
+        return (self.dispatcher if d is None else d)(*args, **kwargs)
+
+    def __getattr__(self, name):
+        if name.startswith("__") or name in ("py_func", "_options", "_dispatcher"):
+            raise AttributeError(name)
+        return getattr(self.dispatcher, name)
+
+    def __reduce__(self):               # pickled by reference, as functions are
+        return self.__qualname__
+
+    def __repr__(self):
+        return f"<flightdyn kernel {self.__module__}.{self.__qualname__}>"
 
 
 def _with_cache(dispatcher):
-    if CACHE_ENABLED:
+    if not _cache_state()[1]:
+        from ._kernel_cache import KernelCache
         try:
-            dispatcher._cache = _KernelCache(dispatcher.py_func)
+            dispatcher._cache = KernelCache(dispatcher.py_func, _say)
         except RuntimeError:        # no usable directory for this function after all
             pass
     return dispatcher
@@ -194,7 +244,8 @@ def kernel(fn=None, *, inline="never", **options):
     its callers (numba IR level).  Every array argument of a compiled call costs an atomic
     reference-count increment and decrement that numba cannot prune across the call; in the
     RK4 loops these were about half of the time per step (docs/performance.md).  Other
-    ``options`` (``parallel``, ``nogil``) go to numba."""
+    ``options`` (``parallel``, ``nogil``) go to numba.  Compiled on first use (module
+    docstring)."""
     def wrap(f):
-        return _with_cache(njit(error_model="numpy", inline=inline, **options)(f))
+        return Kernel(f, {"error_model": "numpy", "inline": inline, **options})
     return wrap if fn is None else wrap(fn)

@@ -321,10 +321,12 @@ def cmd_validate(args):
 
 
 def cmd_trim(args):
-    from .trim import trim
+    from .trim import engine_for, trim
     ac = _load(args.aircraft)
-    _announce_compile()
-    tp = trim(ac, _condition(args, ac), disturbances=disturbances_of(args))
+    engine = engine_for(ac)             # one trim: interpreted unless a DAVE-ML program
+    if engine == "compiled":
+        _announce_compile()
+    tp = trim(ac, _condition(args, ac), disturbances=disturbances_of(args), engine=engine)
     if tp.details.get("aero_out_of_range"):
         print("flightdyn: warning: the trim lies outside the aerodynamic table; its "
               "coefficients are held at the table's edge there (out_of_range = \"clamp\")",

@@ -13,6 +13,11 @@ The trim problem solves the controls and the attitude so that the body accelerat
 Newton iterations use exact complex-step Jacobians of the numba kernel (finite differences
 only for aerodynamic models evaluated in Python) and stop at residuals near machine
 precision; scipy's hybrid Powell method is the fallback from poor starting points.
+
+The equations of motion are the compiled kernels (``engine="compiled"``, the default) or
+the same kernels' Python source run with numpy (``engine="python"``,
+:func:`flightdyn._jit.interpreted`): no numba import and no compiled code to load, which is
+most of a lone trim's time (``flightdyn trim``, :func:`engine_for`).
 """
 
 from __future__ import annotations
@@ -22,6 +27,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ._jit import interpreted
 from .atmosphere import G0, H_MAX, isa
 from .dynamics import eom
 from .dynamics.plant import Plant, steady_plant
@@ -259,8 +265,21 @@ def _newton(problem: _Problem, z, max_iter=30):
     return z, r, max_iter
 
 
+ENGINES = ("compiled", "python")
+
+
+def engine_for(aircraft) -> str:
+    """The faster engine for one trim of ``aircraft`` in a fresh process: ``"python"``
+    unless a DAVE-ML program computes its aerodynamics or thrust (the interpreted program
+    takes longer than loading numba; docs/performance.md, "Command wall time")."""
+    from .aero.kernels import KIND_DAVEML
+    aero = getattr(aircraft.aero, "inner", aircraft.aero)      # under a stall model
+    program = aero.kernel_kind == KIND_DAVEML or aircraft.propulsion.model is not None
+    return "compiled" if program else "python"
+
+
 def trim(aircraft, condition: Condition | None = None, *, gravity: float = G0,
-         disturbances=None) -> TrimPoint:
+         disturbances=None, engine: str = "compiled") -> TrimPoint:
     """Trim ``aircraft`` at ``condition`` (default: level flight at the file's
     ``[aircraft.condition]``); raises :class:`TrimError` with the reason when no trim exists
     inside the control limits.
@@ -268,7 +287,21 @@ def trim(aircraft, condition: Condition | None = None, *, gravity: float = G0,
     In ``disturbances`` (their steady part: temperature offset, wind, shear) the trim is of
     the air-relative motion: ``condition.speed`` is the true airspeed, gamma the
     air-relative flight-path angle, a turn a steady turn relative to the air mass; the
-    state holds the inertial velocities (air-relative + wind)."""
+    state holds the inertial velocities (air-relative + wind).
+
+    ``engine="python"`` runs the kernels' Python source instead of their compiled code (the
+    same equations; results agree to rounding, about 1e-15 relative): for one trim in a
+    process that has not loaded numba, about a second faster; for many trims (Monte Carlo)
+    the compiled default is far faster per trim (module docstring)."""
+    if engine not in ENGINES:
+        raise InputError(f"trim engine must be one of {', '.join(ENGINES)}, got {engine!r}")
+    if engine == "python":
+        with interpreted():
+            return _trim(aircraft, condition, gravity, disturbances)
+    return _trim(aircraft, condition, gravity, disturbances)
+
+
+def _trim(aircraft, condition, gravity, disturbances) -> TrimPoint:
     if condition is None:
         data = aircraft.condition
         if data is None:

@@ -6,7 +6,19 @@ flight kernels, and verify it against the file's own check data (docs/daveml.md)
     True
 """
 
-from .model import DaveModel, read_daveml
-from .program import CheckReport, Program, run_checks
+_LAZY = {"DaveModel": "model", "read_daveml": "model", "CheckReport": "program",
+         "Program": "program", "run_checks": "program"}
+
+
+def __getattr__(name):
+    """The reader and the program on first use: the flight kernels import
+    :mod:`flightdyn.daveml.kernel` alone, without the XML reader (start-up time)."""
+    if name not in _LAZY:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    import importlib
+    value = getattr(importlib.import_module(f".{_LAZY[name]}", __name__), name)
+    globals()[name] = value
+    return value
+
 
 __all__ = ["CheckReport", "DaveModel", "Program", "read_daveml", "run_checks"]

@@ -19,10 +19,8 @@ offset, data...]``; ``K[p + init : p + init + n_regs]`` are the registers' initi
 from __future__ import annotations
 
 import numpy as np
-from numba import types
-from numba.extending import overload
 
-from .._jit import kernel
+from .._jit import kernel, on_numba_import
 from ..atmosphere import density_and_sound_speed, isa_density_altitude
 
 OP_WIDTH = 7
@@ -260,27 +258,32 @@ B_REGS = B_CM + 3        # offset of the register area real-valued evaluations r
 B_HEADER = B_REGS + 1
 
 
+def _registers_real(K, o, z):
+    pr = o + int(K[o + B_PROGRAM])
+    area = o + int(K[o + B_REGS])
+    return K[area:area + int(K[pr + PR_NREGS])]
+
+
+def _registers_step(K, o, z):
+    pr = o + int(K[o + B_PROGRAM])
+    init = pr + int(K[pr + PR_INIT])
+    return K[init:init + int(K[pr + PR_NREGS])] + z
+
+
 def registers(K, o, z):
-    """The program's registers for inputs of z's type (kernels only; overloaded below)."""
+    """The program's registers for inputs of z's type.  Real values run in the block's own
+    register area, initialised by the packing (the constants there are never written, every
+    other register is written before it is read): no allocation per call.  Complex values
+    (complex step) get a fresh copy.  Compiled, the same two forms by numba type."""
+    return _registers_step(K, o, z) if isinstance(z, complex) else _registers_real(K, o, z)
 
 
-@overload(registers, jit_options={"cache": True})
-def _registers(K, o, z):
-    """Real values run in the block's own register area, initialised by the packing (the
-    constants there are never written, every other register is written before it is
-    read): no allocation per call.  Complex values (complex step) get a fresh copy."""
-    if isinstance(z, types.Complex):
-        def impl(K, o, z):
-            pr = o + int(K[o + B_PROGRAM])
-            init = pr + int(K[pr + PR_INIT])
-            return K[init:init + int(K[pr + PR_NREGS])] + z
-        return impl
-
-    def impl_real(K, o, z):
-        pr = o + int(K[o + B_PROGRAM])
-        area = o + int(K[o + B_REGS])
-        return K[area:area + int(K[pr + PR_NREGS])]
-    return impl_real
+@on_numba_import
+def _register_overload():
+    from numba import types
+    from numba.extending import overload
+    overload(registers, jit_options={"cache": True})(
+        lambda K, o, z: _registers_step if isinstance(z, types.Complex) else _registers_real)
 
 
 @kernel

@@ -30,11 +30,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import numba
 import numpy as np
-from numba import prange
 
-from .._jit import kernel
+from .._jit import kernel, numba, prange
 from ..atmosphere import G0
 from ..disturbances.kernels import air_buffers, air_step
 from . import eom

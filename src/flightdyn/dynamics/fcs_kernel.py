@@ -32,9 +32,8 @@ holds them for the whole run.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit, prange
 
-from .._jit import kernel
+from .._jit import kernel, njit, prange
 from . import eom
 from ..disturbances.kernels import air_buffers, air_step
 from .batch import (O_ALPHA_NB, O_BETA_NB, O_GAMMA, O_GAMMA_AIR, O_GAMMA_I, O_GS, O_TRACK, O_UG,

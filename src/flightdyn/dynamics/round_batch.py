@@ -13,9 +13,8 @@ record into the round-Earth output channels.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit, prange
 
-from .._jit import kernel
+from .._jit import kernel, njit, prange
 from ..disturbances.kernels import air_buffers, air_step
 from . import eom
 from . import round_earth as re_

@@ -27,9 +27,8 @@ scale)`` set ``control = scale * register`` (SI); law states ``(channel, scale)`
 from __future__ import annotations
 
 import numpy as np
-from numba import njit, prange
 
-from .._jit import kernel
+from .._jit import kernel, njit, prange
 from ..atmosphere import density_and_sound_speed
 from ..daveml.kernel import PR_INIT, PR_NREGS, run_program
 from ..earth.geodesy import geodetic_from_ecef

@@ -10,9 +10,8 @@ part (complex step; the equations of motion are complex-step safe, ``dynamics/eo
 from __future__ import annotations
 
 import numpy as np
-from numba import prange
 
-from .._jit import kernel
+from .._jit import kernel, prange
 from ..aero.derivatives import derivative_coefficients
 from ..complex_step import arcsin, sin_cos, sqrt
 from ..dynamics import eom

@@ -344,35 +344,36 @@ _LOADED = ("import sys; import flightdyn.cli as c; c.main(['trim', 'navion', '--
 
 
 def cli_trim_wall(repeats: int) -> dict:
-    """The wall time of ``flightdyn trim navion ... --json`` in fresh processes, warm
-    caches (kernels and Python bytecode; also without bytecode, as under
-    PYTHONDONTWRITEBYTECODE=1, where every process compiles flightdyn's sources), with the
-    load average around the runs and what the trim process imported."""
+    """The wall time of ``flightdyn trim navion ... --json`` in fresh processes with warm
+    caches (kernels, Python bytecode), with the CPU time of each (user + system, which other
+    processes' load does not inflate as it does the wall time), the load average around
+    the runs, and what the trim process imported."""
+    import resource
     cmd = _flightdyn_command() + ["trim", "navion", "--speed", "176ft/s", "--json"]
-    env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
-    nobytecode = {**env, "PYTHONDONTWRITEBYTECODE": "1"}
 
-    def wall(args, environ):
+    def run(args):
+        before = resource.getrusage(resource.RUSAGE_CHILDREN)
         t0 = time.perf_counter()
-        subprocess.run(args, check=True, capture_output=True, env=environ)
-        return time.perf_counter() - t0
+        subprocess.run(args, check=True, capture_output=True)
+        wall = time.perf_counter() - t0
+        after = resource.getrusage(resource.RUSAGE_CHILDREN)
+        return wall, (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
 
-    wall(cmd, env)                                  # warm the caches
+    run(cmd)                                        # warm the caches
     load_before = os.getloadavg()
-    times = [wall(cmd, env) for _ in range(repeats)]
+    trims = [run(cmd) for _ in range(repeats)]
     load_after = os.getloadavg()
-    plain = [wall(cmd, nobytecode) for _ in range(repeats)]
-    imp = [wall([sys.executable, "-c", "import flightdyn"], env) for _ in range(repeats)]
-    bare = [wall([sys.executable, "-c", "pass"], env) for _ in range(repeats)]
+    times = [w for w, _ in trims]
+    imp = [run([sys.executable, "-c", "import flightdyn"])[0] for _ in range(repeats)]
+    bare = [run([sys.executable, "-c", "pass"])[0] for _ in range(repeats)]
     loaded = subprocess.run([sys.executable, "-c", _LOADED], check=True, capture_output=True,
-                            text=True, env=env).stderr.strip().splitlines()[-1]
+                            text=True).stderr.strip().splitlines()[-1]
     return {"command": " ".join(["flightdyn"] + cmd[-5:]),
             "wall_s_best": min(times), "wall_s_median": statistics.median(times),
-            "wall_s_all": times,
+            "wall_s_all": times, "cpu_s_median": statistics.median(c for _, c in trims),
             "loadavg_before": " ".join(f"{v:.2f}" for v in load_before),
             "loadavg_after": " ".join(f"{v:.2f}" for v in load_after),
             "heavy_modules_loaded": loaded,
-            "no_bytecode_wall_s_median": statistics.median(plain),
             "import_flightdyn_wall_s_median": statistics.median(imp),
             "python_startup_wall_s_median": statistics.median(bare)}
 
@@ -663,9 +664,8 @@ def print_report(r: dict) -> None:
     if c:
         print(f"`{c['command']}`  {c['wall_s_best']:.3f} s best, {c['wall_s_median']:.3f} s "
               f"median wall (target < {TARGETS['cli_trim_s']:.1f} s), load average "
-              f"{c['loadavg_before']} -> {c['loadavg_after']}; loaded "
-              f"{c['heavy_modules_loaded']}; without bytecode caching "
-              f"{c['no_bytecode_wall_s_median']:.3f} s; the process `import "
+              f"{c['loadavg_before']} -> {c['loadavg_after']}, {c['cpu_s_median']:.3f} s "
+              f"CPU median; numba, scipy loaded: {c['heavy_modules_loaded']}; the process `import "
               f"flightdyn` {c['import_flightdyn_wall_s_median']:.3f} s, bare python "
               f"{c['python_startup_wall_s_median']:.3f} s")
     st = r.get("startup")

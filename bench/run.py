@@ -366,6 +366,7 @@ def cli_trim_wall(repeats: int) -> dict:
     times = [w for w, _ in trims]
     imp = [run([sys.executable, "-c", "import flightdyn"])[0] for _ in range(repeats)]
     bare = [run([sys.executable, "-c", "pass"])[0] for _ in range(repeats)]
+    numpy = [run([sys.executable, "-c", "import numpy"]) for _ in range(repeats)]
     loaded = subprocess.run([sys.executable, "-c", _LOADED], check=True, capture_output=True,
                             text=True).stderr.strip().splitlines()[-1]
     return {"command": " ".join(["flightdyn"] + cmd[-5:]),
@@ -375,7 +376,9 @@ def cli_trim_wall(repeats: int) -> dict:
             "loadavg_after": " ".join(f"{v:.2f}" for v in load_after),
             "heavy_modules_loaded": loaded,
             "import_flightdyn_wall_s_median": statistics.median(imp),
-            "python_startup_wall_s_median": statistics.median(bare)}
+            "python_startup_wall_s_median": statistics.median(bare),
+            "import_numpy_wall_s_median": statistics.median(w for w, _ in numpy),
+            "import_numpy_cpu_s_median": statistics.median(c for _, c in numpy)}
 
 
 def campaign_memory(n: int, dispersions: Path, extra=()) -> dict:
@@ -666,8 +669,9 @@ def print_report(r: dict) -> None:
               f"median wall (target < {TARGETS['cli_trim_s']:.1f} s), load average "
               f"{c['loadavg_before']} -> {c['loadavg_after']}, {c['cpu_s_median']:.3f} s "
               f"CPU median; numba, scipy loaded: {c['heavy_modules_loaded']}; the process `import "
-              f"flightdyn` {c['import_flightdyn_wall_s_median']:.3f} s, bare python "
-              f"{c['python_startup_wall_s_median']:.3f} s")
+              f"flightdyn` {c['import_flightdyn_wall_s_median']:.3f} s, `import numpy` "
+              f"{c['import_numpy_wall_s_median']:.3f} s ({c['import_numpy_cpu_s_median']:.3f} s "
+              f"CPU), bare python {c['python_startup_wall_s_median']:.3f} s")
     st = r.get("startup")
     if st:
         print(f"import flightdyn   {st['import_s_median']:.3f} s median in a fresh interpreter "

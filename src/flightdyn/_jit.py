@@ -10,7 +10,7 @@ interpreted (docs/performance.md, "Command wall time"), so it never imports numb
 numba sees a :class:`Kernel` as the dispatcher it stands for (``_numba_type_``), wherever it
 is held: a module global, a module attribute, a tuple.  Compiled code never calls back into
 the Python object, and a call from Python goes through ``Kernel.__call__`` to the
-dispatcher (about 0.1 us more than calling the dispatcher itself).
+dispatcher (about 0.5 us more than calling the dispatcher itself, ~1 us).
 
 Kernels are cached to disk with the numpy error model (division by zero gives inf/nan
 instead of raising, no per-division checks).  numba invalidates a cached function only
@@ -110,7 +110,16 @@ def _cache_state() -> tuple[Path, str]:
 _LOCK = threading.RLock()
 _NUMBA = None           # the numba module, once configured (:func:`_numba`)
 _HOOKS = []             # run once numba is imported, before anything compiles
-_MODE = threading.local()       # .python: kernels called in this thread run interpreted
+
+
+class _Mode(threading.local):
+    python = False          # kernels called in this thread run interpreted (the class
+                            # default: a missing thread-local attribute costs ~5 us a call)
+
+
+_MODE = _Mode()
+_INTERPRETING = 0           # threads inside interpreted() now: 0 spares compiled calls the
+                            # thread-local look-up
 
 
 def on_numba_import(hook):
@@ -170,13 +179,18 @@ def interpreted():
     numpy error model does.  Results agree with the compiled kernels to rounding (the
     elementary functions are numpy's rather than numba's)."""
     import numpy as np
-    before = getattr(_MODE, "python", False)
+    global _INTERPRETING
+    before = _MODE.python
+    with _LOCK:
+        _INTERPRETING += 1
     _MODE.python = True
     try:
         with np.errstate(all="ignore"):
             yield
     finally:
         _MODE.python = before
+        with _LOCK:
+            _INTERPRETING -= 1
 
 
 class Kernel:
@@ -211,11 +225,16 @@ class Kernel:
     def targetoptions(self):            # what numba's inlining pass reads
         return self.dispatcher.targetoptions
 
-    def __call__(self, *args, **kwargs):
-        if getattr(_MODE, "python", False):
-            return self.py_func(*args, **kwargs)
+    @property
+    def __call__(self):
+        """What a call of the kernel calls: the dispatcher, or the Python function inside
+        :func:`interpreted`.  A property, so that a compiled call costs about 0.5 us more
+        than the dispatcher's own, not the 1.2 us of a Python frame that repacks the
+        arguments."""
+        if _INTERPRETING and _MODE.python:
+            return self.py_func
         d = self._dispatcher
-        return (self.dispatcher if d is None else d)(*args, **kwargs)
+        return self.dispatcher if d is None else d
 
     def __getattr__(self, name):
         if name.startswith("__") or name in ("py_func", "_options", "_dispatcher"):

@@ -270,8 +270,9 @@ ENGINES = ("compiled", "python")
 
 def engine_for(aircraft) -> str:
     """The faster engine for one trim of ``aircraft`` in a fresh process: ``"python"``
-    unless a DAVE-ML program computes its aerodynamics or thrust (the interpreted program
-    takes longer than loading numba; docs/performance.md, "Command wall time")."""
+    unless a DAVE-ML program computes its aerodynamics or thrust (loading such a file
+    runs the program's check cases compiled, so numba is loaded already; docs/performance.md,
+    "Command wall time")."""
     from .aero.kernels import KIND_DAVEML
     aero = getattr(aircraft.aero, "inner", aircraft.aero)      # under a stall model
     program = aero.kernel_kind == KIND_DAVEML or aircraft.propulsion.model is not None

@@ -343,6 +343,13 @@ _LOADED = ("import sys; import flightdyn.cli as c; c.main(['trim', 'navion', '--
            "if m in sys.modules), file=sys.stderr)")
 
 
+# The same trim through the compiled kernels (what the command ran before issue 13): numba's
+# import, its CPU target's initialisation and the cached machine code, in a fresh process.
+_COMPILED = ("import json, flightdyn as fd; from flightdyn.bundled import resolve_aircraft; "
+             "ac = fd.load_aircraft(resolve_aircraft('navion')); "
+             "print(json.dumps(fd.trim(ac, fd.Condition(speed=53.6448)).as_dict()))")
+
+
 def cli_trim_wall(repeats: int) -> dict:
     """The wall time of ``flightdyn trim navion ... --json`` in fresh processes with warm
     caches (kernels, Python bytecode), with the CPU time of each (user + system, which other
@@ -360,6 +367,7 @@ def cli_trim_wall(repeats: int) -> dict:
         return wall, (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
 
     run(cmd)                                        # warm the caches
+    run([sys.executable, "-c", _COMPILED])
     load_before = os.getloadavg()
     trims = [run(cmd) for _ in range(repeats)]
     load_after = os.getloadavg()
@@ -367,6 +375,7 @@ def cli_trim_wall(repeats: int) -> dict:
     imp = [run([sys.executable, "-c", "import flightdyn"])[0] for _ in range(repeats)]
     bare = [run([sys.executable, "-c", "pass"])[0] for _ in range(repeats)]
     numpy = [run([sys.executable, "-c", "import numpy"]) for _ in range(repeats)]
+    compiled = [run([sys.executable, "-c", _COMPILED]) for _ in range(repeats)]
     loaded = subprocess.run([sys.executable, "-c", _LOADED], check=True, capture_output=True,
                             text=True).stderr.strip().splitlines()[-1]
     return {"command": " ".join(["flightdyn"] + cmd[-5:]),
@@ -378,7 +387,9 @@ def cli_trim_wall(repeats: int) -> dict:
             "import_flightdyn_wall_s_median": statistics.median(imp),
             "python_startup_wall_s_median": statistics.median(bare),
             "import_numpy_wall_s_median": statistics.median(w for w, _ in numpy),
-            "import_numpy_cpu_s_median": statistics.median(c for _, c in numpy)}
+            "import_numpy_cpu_s_median": statistics.median(c for _, c in numpy),
+            "compiled_trim_process_wall_s_median": statistics.median(w for w, _ in compiled),
+            "compiled_trim_process_cpu_s_median": statistics.median(c for _, c in compiled)}
 
 
 def campaign_memory(n: int, dispersions: Path, extra=()) -> dict:
@@ -671,7 +682,9 @@ def print_report(r: dict) -> None:
               f"CPU median; numba, scipy loaded: {c['heavy_modules_loaded']}; the process `import "
               f"flightdyn` {c['import_flightdyn_wall_s_median']:.3f} s, `import numpy` "
               f"{c['import_numpy_wall_s_median']:.3f} s ({c['import_numpy_cpu_s_median']:.3f} s "
-              f"CPU), bare python {c['python_startup_wall_s_median']:.3f} s")
+              f"CPU), bare python {c['python_startup_wall_s_median']:.3f} s; the same trim "
+              f"compiled in a fresh process {c['compiled_trim_process_wall_s_median']:.3f} s "
+              f"({c['compiled_trim_process_cpu_s_median']:.3f} s CPU)")
     st = r.get("startup")
     if st:
         print(f"import flightdyn   {st['import_s_median']:.3f} s median in a fresh interpreter "

@@ -291,9 +291,10 @@ def trim(aircraft, condition: Condition | None = None, *, gravity: float = G0,
     state holds the inertial velocities (air-relative + wind).
 
     ``engine="python"`` runs the kernels' Python source instead of their compiled code (the
-    same equations; results agree to rounding, about 1e-15 relative): for one trim in a
-    process that has not loaded numba, about a second faster; for many trims (Monte Carlo)
-    the compiled default is far faster per trim (module docstring)."""
+    same equations; results agree to rounding: identical in the tests' twelve bundled trims
+    but for one value 2e-16 relative apart): for one trim in a process that has not loaded
+    numba, a second or more faster; for many trims (Monte Carlo) the compiled default is
+    about fifteen times faster per trim (module docstring)."""
     if engine not in ENGINES:
         raise InputError(f"trim engine must be one of {', '.join(ENGINES)}, got {engine!r}")
     if engine == "python":

@@ -17,7 +17,8 @@ to the targets of docs/performance.md:
   (sensitivities by complex step through the kernels), and an equation-error fit of the
   same 10 coefficients;
 * start-up: ``import flightdyn`` in a fresh process (and whether it loaded numba, scipy,
-  matplotlib, Dask, pyarrow or optvl), the warm ``flightdyn trim`` wall time;
+  matplotlib, Dask, pyarrow or optvl), the warm ``flightdyn trim`` wall time (median of
+  fresh processes, with the load average and whether the trim imported numba);
 * cold compilation: with an empty kernel cache, the wall time of a first ``flightdyn trim``,
   ``simulate``, ``demo`` and ``montecarlo`` (the batch kernel);
 * thread scaling: the batch kernel at 1 and 2 threads in the same process, with the load
@@ -338,28 +339,58 @@ def _flightdyn_command():
     return [str(script)] if script.exists() else [sys.executable, "-m", "flightdyn.cli"]
 
 
+_LOADED = ("import sys; import flightdyn.cli as c; c.main(['trim', 'navion', '--speed', "
+           "'176ft/s', '--json']); print(sorted(m for m in ('numba', 'scipy') "
+           "if m in sys.modules), file=sys.stderr)")
+
+
+# The same trim through the compiled kernels (what the command ran before issue 13): numba's
+# import, its CPU target's initialisation and the cached machine code, in a fresh process.
+_COMPILED = ("import json, flightdyn as fd; from flightdyn.bundled import resolve_aircraft; "
+             "ac = fd.load_aircraft(resolve_aircraft('navion')); "
+             "print(json.dumps(fd.trim(ac, fd.Condition(speed=53.6448)).as_dict()))")
+
+
 def cli_trim_wall(repeats: int) -> dict:
+    """The wall time of ``flightdyn trim navion ... --json`` in fresh processes with warm
+    caches (kernels, Python bytecode), with the CPU time of each (user + system, which other
+    processes' load does not inflate as it does the wall time), the load average around
+    the runs, and what the trim process imported."""
+    import resource
     cmd = _flightdyn_command() + ["trim", "navion", "--speed", "176ft/s", "--json"]
-    subprocess.run(cmd, check=True, capture_output=True)           # warm the kernel cache
-    times = []
-    for _ in range(repeats):
+
+    def run(args):
+        before = resource.getrusage(resource.RUSAGE_CHILDREN)
         t0 = time.perf_counter()
-        subprocess.run(cmd, check=True, capture_output=True)
-        times.append(time.perf_counter() - t0)
-    imp = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        subprocess.run([sys.executable, "-c", "import flightdyn"], check=True)
-        imp.append(time.perf_counter() - t0)
-    bare = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        subprocess.run([sys.executable, "-c", "pass"], check=True)
-        bare.append(time.perf_counter() - t0)
+        subprocess.run(args, check=True, capture_output=True)
+        wall = time.perf_counter() - t0
+        after = resource.getrusage(resource.RUSAGE_CHILDREN)
+        return wall, (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+
+    run(cmd)                                        # warm the caches
+    run([sys.executable, "-c", _COMPILED])
+    load_before = os.getloadavg()
+    trims = [run(cmd) for _ in range(repeats)]
+    load_after = os.getloadavg()
+    times = [w for w, _ in trims]
+    imp = [run([sys.executable, "-c", "import flightdyn"])[0] for _ in range(repeats)]
+    bare = [run([sys.executable, "-c", "pass"])[0] for _ in range(repeats)]
+    numpy = [run([sys.executable, "-c", "import numpy"]) for _ in range(repeats)]
+    compiled = [run([sys.executable, "-c", _COMPILED]) for _ in range(repeats)]
+    loaded = subprocess.run([sys.executable, "-c", _LOADED], check=True, capture_output=True,
+                            text=True).stderr.strip().splitlines()[-1]
     return {"command": " ".join(["flightdyn"] + cmd[-5:]),
             "wall_s_best": min(times), "wall_s_median": statistics.median(times),
+            "wall_s_all": times, "cpu_s_median": statistics.median(c for _, c in trims),
+            "loadavg_before": " ".join(f"{v:.2f}" for v in load_before),
+            "loadavg_after": " ".join(f"{v:.2f}" for v in load_after),
+            "heavy_modules_loaded": loaded,
             "import_flightdyn_wall_s_median": statistics.median(imp),
-            "python_startup_wall_s_median": statistics.median(bare)}
+            "python_startup_wall_s_median": statistics.median(bare),
+            "import_numpy_wall_s_median": statistics.median(w for w, _ in numpy),
+            "import_numpy_cpu_s_median": statistics.median(c for _, c in numpy),
+            "compiled_trim_process_wall_s_median": statistics.median(w for w, _ in compiled),
+            "compiled_trim_process_cpu_s_median": statistics.median(c for _, c in compiled)}
 
 
 def campaign_memory(n: int, dispersions: Path, extra=()) -> dict:
@@ -653,9 +684,14 @@ def print_report(r: dict) -> None:
     c = r.get("cli_trim")
     if c:
         print(f"`{c['command']}`  {c['wall_s_best']:.3f} s best, {c['wall_s_median']:.3f} s "
-              f"median wall (target < {TARGETS['cli_trim_s']:.1f} s); the process `import "
-              f"flightdyn` {c['import_flightdyn_wall_s_median']:.3f} s, bare python "
-              f"{c['python_startup_wall_s_median']:.3f} s")
+              f"median wall (target < {TARGETS['cli_trim_s']:.1f} s), load average "
+              f"{c['loadavg_before']} -> {c['loadavg_after']}, {c['cpu_s_median']:.3f} s "
+              f"CPU median; numba, scipy loaded: {c['heavy_modules_loaded']}; the process `import "
+              f"flightdyn` {c['import_flightdyn_wall_s_median']:.3f} s, `import numpy` "
+              f"{c['import_numpy_wall_s_median']:.3f} s ({c['import_numpy_cpu_s_median']:.3f} s "
+              f"CPU), bare python {c['python_startup_wall_s_median']:.3f} s; the same trim "
+              f"compiled in a fresh process {c['compiled_trim_process_wall_s_median']:.3f} s "
+              f"({c['compiled_trim_process_cpu_s_median']:.3f} s CPU)")
     st = r.get("startup")
     if st:
         print(f"import flightdyn   {st['import_s_median']:.3f} s median in a fresh interpreter "

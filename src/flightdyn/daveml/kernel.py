@@ -21,10 +21,8 @@ offset, data...]``; ``K[p + init : p + init + n_regs]`` are the registers' initi
 from __future__ import annotations
 
 import numpy as np
-from numba import types
-from numba.extending import overload
 
-from .._jit import kernel
+from .._jit import kernel, on_numba_import
 from ..atmosphere import density_and_sound_speed, isa_density_altitude
 
 OP_WIDTH = 8
@@ -311,32 +309,36 @@ B_HEADER = B_REGS + 1
 N_CHANNEL_REGS = len(CHANNELS)
 
 
+def _registers_real(K, o, z):
+    pr = o + int(K[o + B_PROGRAM])
+    area = o + int(K[o + B_REGS])
+    return K[area:area + int(K[pr + PR_NREGS]) + N_CHANNEL_REGS]
+
+
+def _registers_step(K, o, z):
+    pr = o + int(K[o + B_PROGRAM])
+    init = pr + int(K[pr + PR_INIT])
+    n = int(K[pr + PR_NREGS])
+    regs = np.zeros(n + N_CHANNEL_REGS, dtype=np.complex128)
+    regs[:n] = K[init:init + n] + z
+    return regs
+
+
 def registers(K, o, z):
-    """The program's registers, then the channel area, for inputs of z's type (kernels
-    only; overloaded below)."""
+    """The program's registers, then the channel area, for inputs of z's type.  Real values
+    run in the block's own register area, initialised by the packing (the constants there
+    are never written, every other register is written before it is read): no allocation
+    per call.  Complex values (complex step) get a fresh copy.  Compiled, the same two
+    forms by numba type."""
+    return _registers_step(K, o, z) if isinstance(z, complex) else _registers_real(K, o, z)
 
 
-@overload(registers, jit_options={"cache": True})
-def _registers(K, o, z):
-    """Real values run in the block's own register area, initialised by the packing (the
-    constants there are never written, every other register is written before it is
-    read): no allocation per call.  Complex values (complex step) get a fresh copy."""
-    if isinstance(z, types.Complex):
-        def impl(K, o, z):
-            pr = o + int(K[o + B_PROGRAM])
-            init = pr + int(K[pr + PR_INIT])
-            n = int(K[pr + PR_NREGS])
-            regs = np.empty(n + N_CHANNEL_REGS, dtype=np.complex128)
-            for i in range(n):
-                regs[i] = K[init + i] + z
-            return regs
-        return impl
-
-    def impl_real(K, o, z):
-        pr = o + int(K[o + B_PROGRAM])
-        area = o + int(K[o + B_REGS])
-        return K[area:area + int(K[pr + PR_NREGS]) + N_CHANNEL_REGS]
-    return impl_real
+@on_numba_import
+def _register_overload():
+    from numba import types
+    from numba.extending import overload
+    overload(registers, jit_options={"cache": True})(
+        lambda K, o, z: _registers_step if isinstance(z, types.Complex) else _registers_real)
 
 
 @kernel(inline="always")     # into its two callers: a call of its own cost a fifth of a block

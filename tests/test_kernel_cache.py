@@ -134,8 +134,8 @@ def test_the_compile_notice_names_real_cached_entry_points():
     assert _campaign_kernels(law, distributed=False) == ("round_earth.rhs",
                                                          "round_fcs.batch_parallel")
     assert _campaign_kernels(SimpleNamespace(fcs=object()), distributed=True) == (
-        "eom.dynamics", "fcs_kernel.cl_batch_serial")
+        "integrators.outputs_at", "fcs_kernel.cl_batch_serial")
     assert _campaign_kernels(SimpleNamespace(fcs=None), distributed=False) == (
-        "eom.dynamics", "batch.batch_parallel")
+        "integrators.outputs_at", "batch.batch_parallel")
     for spec in (law, SimpleNamespace(fcs=None)):
         assert set(_campaign_kernels(spec, distributed=True)) <= set(KERNELS)

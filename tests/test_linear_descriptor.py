@@ -9,7 +9,7 @@ import pytest
 import flightdyn as fd
 from flightdyn.aircraft import MassProperties, Sensors
 from flightdyn.dynamics import eom
-from flightdyn.dynamics.plant import Plant
+from flightdyn.dynamics.plant import Plant, dynamics_at
 from flightdyn.linear import (Derivatives, ReferenceCondition, decoupled, descriptor_model,
                               exact_derivatives, load_linear_model)
 from flightdyn.linear.compare import nonlinear_channels
@@ -189,7 +189,7 @@ def _kernel_jacobian(ac, tp):
         x, c = tp.state.astype(complex), tp.controls.astype(complex)
         (x if j < 12 else c)[j % 12 if j < 12 else j - 12] += 1e-30j
         xdot, aux = np.empty(12, complex), np.empty(eom.N_AUX, complex)
-        eom.dynamics(x, c, P, xdot, aux)
+        dynamics_at(x, c, P, xdot, aux)       # the specialization linearize compiles
         jac[:, j] = xdot.imag / 1e-30
     return jac
 

@@ -281,14 +281,14 @@ def _condition(args, ac=None):
                      heading=args.heading)
 
 
-SIMULATE_KERNELS = ("eom.dynamics", "integrators.rk4_run", "integrators.outputs_at")
+SIMULATE_KERNELS = ("integrators.outputs_at", "integrators.rk4_run")
 
 
 def _announce_compile(*names):
     """Say which compiled kernels this command is about to build (first run only)."""
     from ._jit import CACHE_DIR
     from .dynamics import KERNELS, uncached
-    todo = uncached(names or ("eom.dynamics",))
+    todo = uncached(names or ("integrators.outputs_at",))
     if todo:
         what = "; ".join(f"{KERNELS[n]} ({n})" for n in todo)
         print(f"compiling, first run only (cached in {CACHE_DIR.parent}): {what}; tens of "
@@ -680,8 +680,8 @@ def _campaign_kernels(spec, distributed: bool) -> tuple[str, ...]:
     if isinstance(spec, LawCampaignSpec):
         return "round_earth.rhs", f"round_fcs.{kind}"
     if getattr(spec, "fcs", None) is not None:
-        return "eom.dynamics", f"fcs_kernel.cl_{kind}"
-    return "eom.dynamics", f"batch.{kind}"
+        return "integrators.outputs_at", f"fcs_kernel.cl_{kind}"
+    return "integrators.outputs_at", f"batch.{kind}"
 
 
 def cmd_montecarlo(args):

@@ -3,9 +3,9 @@
 # The compiled entry points a command may need, and what each is for (the CLI names the
 # ones it is about to compile, so a first run says what it waits for).
 KERNELS = {
-    "eom.dynamics": "the equations of motion (trim, linearization)",
+    "integrators.outputs_at": "the equations of motion (trim, linearization, the outputs of "
+                              "simulate)",
     "integrators.rk4_run": "the RK4 loop (simulate)",
-    "integrators.outputs_at": "the output channels (simulate)",
     "batch.batch_parallel": "the batch kernel (Monte Carlo, all cores)",
     "batch.batch_serial": "the batch kernel (Monte Carlo on Dask workers)",
     "fcs_kernel.cl_batch_parallel": "the closed-loop batch kernel (Monte Carlo with an FCS, "
@@ -27,4 +27,4 @@ def uncached(names=tuple(KERNELS)) -> list[str]:
 def kernels_cached() -> bool:
     """Whether numba has compiled the flight kernels to its disk cache already."""
     from .._jit import CACHE_ENABLED
-    return CACHE_ENABLED and not uncached(("eom.dynamics", "integrators.rk4_run"))
+    return CACHE_ENABLED and not uncached(("integrators.outputs_at", "integrators.rk4_run"))

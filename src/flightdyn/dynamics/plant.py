@@ -7,6 +7,7 @@ import numpy as np
 
 from ..atmosphere import G0
 from . import eom
+from .integrators import outputs_at
 from .params import pack, with_air
 from .state import N_STATE
 
@@ -42,7 +43,7 @@ class Plant:
         x = x.astype(dtype, copy=False)
         ctrl = np.asarray(ctrl, dtype=dtype)
         if self.in_kernel:
-            eom.dynamics(x, ctrl, self.P, xdot, aux)
+            dynamics_at(x, ctrl, self.P, xdot, aux)
         else:
             c0, c_ad, c_bd = self.body_coefficients(x, ctrl)
             eom.dynamics_with(x, ctrl, self.P, c0, c_ad, c_bd, xdot, aux)
@@ -63,6 +64,18 @@ class Plant:
 
     def rhs(self, x, ctrl):
         return self.evaluate(x, ctrl)[0]
+
+
+def dynamics_at(x, ctrl, P, xdot, aux) -> None:
+    """``eom.dynamics(x, ctrl, P, xdot, aux)`` called from Python, through the compiled
+    :func:`~flightdyn.dynamics.integrators.outputs_at` on one row.  Every compiled entry
+    point holds the whole airframe (tens of seconds of compilation for each specialization,
+    docs/performance.md); ``outputs_at`` is the one ``simulate`` compiles anyway, so trim,
+    linearization and the simulation's outputs share it instead of compiling
+    ``eom.dynamics`` as an entry point of its own, for real and for complex (complex-step)
+    arguments.  The same inlined kernel, so the same arithmetic.  ``x`` and ``ctrl`` are
+    copied (a read-only or strided array would be yet another specialization)."""
+    outputs_at(np.array(x, ndmin=2), np.array(ctrl, ndmin=2), P, xdot[None, :], aux[None, :])
 
 
 def steady_plant(aircraft, gravity: float = G0, disturbances=None, altitude: float = 0.0,

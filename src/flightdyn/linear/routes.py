@@ -37,7 +37,7 @@ import numpy as np
 
 from ..aero.derivatives import DerivativeModel
 from ..dynamics import eom
-from ..dynamics.plant import steady_plant
+from ..dynamics.plant import dynamics_at, steady_plant
 from ..errors import InputError
 from .derivatives import FORCES, VARIABLES, Derivatives, ReferenceCondition, rotate_mass
 
@@ -87,7 +87,7 @@ def _complex_step_jacobian(P, x0, c0) -> np.ndarray:
             x[j] += COMPLEX_STEP * 1j
         else:
             c[j - _N_X] += COMPLEX_STEP * 1j
-        eom.dynamics(x, c, P, xdot, aux)
+        dynamics_at(x, c, P, xdot, aux)
         jac[:, j] = xdot.imag / COMPLEX_STEP
     return jac
 

@@ -192,13 +192,13 @@ class _Problem:
                       cond.altitude + 0.0 * theta])
         ctrl = np.array([z[2], z[3], z[4], throttle])
         if self.windy:                  # inertial velocity = air-relative + wind (body axes)
-            aux = self.plant.evaluate(x, ctrl)[1]
+            aux = self.plant.evaluate_point(x, ctrl)[1]
             x[0:3] = x[0:3] + aux[eom.A_UG:eom.A_WG + 1]
         return x, ctrl, gamma, omega
 
     def residual(self, z):
         x, ctrl, _, _ = self.build(z)
-        xdot, aux = self.plant.evaluate(x, ctrl)
+        xdot, aux = self.plant.evaluate_point(x, ctrl)
         # steady air-relative motion: the air-relative accelerations (in still air exactly
         # udot, vdot, wdot) and the angular accelerations vanish
         res = np.concatenate([aux[eom.A_UADOT:eom.A_WADOT + 1], xdot[3:6]])
@@ -292,7 +292,7 @@ def trim(aircraft, condition: Condition | None = None, *, gravity: float = G0,
                         f"largest residual acceleration {worst:.3g} (needs < {TOLERANCE:g}); "
                         f"the flight needs a lift coefficient near W/(qbar S) = {cl_req:.4g}")
     _check_limits(aircraft, ctrl, z, condition, cl_req)
-    xdot, aux = plant.evaluate(x, ctrl)
+    xdot, aux = plant.evaluate_point(x, ctrl)
     outside = _check_table_range(aircraft, condition, float(z[0]), float(z[1]),
                                  float(np.real(aux[eom.A_MACH])))
     details = {"alpha": float(z[0]), "beta": float(z[1]), "gamma": float(gamma),

@@ -49,6 +49,22 @@ class Plant:
             eom.dynamics_with(x, ctrl, self.P, c0, c_ad, c_bd, xdot, aux)
         return xdot, aux
 
+    def evaluate_point(self, x, ctrl):
+        """:meth:`evaluate` at one flight condition (airspeed above zero), as trim and
+        linearization need it.  A kernel model evaluates a real point in the complex-step
+        specialization of the equations and returns the real parts: they are the real
+        evaluation bit for bit (every function of :mod:`flightdyn.complex_step` is
+        f(a) + i b f'(a), numba's complex +, -, *, / at zero imaginary parts round as the
+        real operations do, and the kernels branch on real parts), so a trim, ``linearize``
+        or ``modes`` compiles the equations of motion once, for complex steps, instead of
+        twice (docs/performance.md).  Not for a body at rest: a complex division by zero
+        raises where the real one gives inf."""
+        x, ctrl = np.asarray(x), np.asarray(ctrl)
+        if not self.in_kernel or np.iscomplexobj(x) or np.iscomplexobj(ctrl):
+            return self.evaluate(x, ctrl)
+        xdot, aux = self.evaluate(x.astype(complex), ctrl.astype(complex))
+        return xdot.real.copy(), aux.real.copy()
+
     def body_coefficients(self, x, ctrl):
         """Python path: the model's coefficients at state x, rotated to body axes."""
         ac = self.aircraft

@@ -220,7 +220,7 @@ def nonlinear_channels(nonlinear, trim_point) -> np.ndarray:
     phi, theta, psi = _euler_321(dcm)
     phi0, theta0, psi0 = _euler_321((t @ _dcm(x0[6], x0[7], x0[8]))[None])
     plant = steady_plant(trim_point.aircraft, trim_point.gravity, trim_point.disturbances)
-    _, aux = plant.evaluate(x0, trim_point.controls)
+    _, aux = plant.evaluate_point(x0, trim_point.controls)
     f0 = np.array([aux[eom.A_FX], aux[eom.A_FY], aux[eom.A_FZ]])
     acc = (np.column_stack([nonlinear[k] for k in ("a_x", "a_y", "a_z")]) - f0) @ t.T
     return np.column_stack([vel, rates, phi - phi0, theta - theta0, _wrap(psi - psi0),

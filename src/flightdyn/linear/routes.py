@@ -117,10 +117,13 @@ def _rate_gradients(plant, x0, c0, aux):
     if kind == 0:                                    # no aerodynamics
         return np.zeros(6), np.zeros(6)
     P = P if P.flags.writeable else P.copy()          # one compile: the kernels' P type
-    c_ad, c_bd = eom.rate_coefficients(P, aux[eom.A_ALPHA], aux[eom.A_BETA], aux[eom.A_VT],
-                                       x0[3], x0[4], x0[5], c0[0], c0[1], c0[2],
-                                       aux[eom.A_RHO], aux[eom.A_MACH])
-    return np.array(c_ad), np.array(c_bd)
+    # complex arguments, real parts kept: the chain the trim compiled, bit for bit the real
+    # values (Plant.evaluate_point)
+    args = [complex(v) for v in (aux[eom.A_ALPHA], aux[eom.A_BETA], aux[eom.A_VT], x0[3],
+                                 x0[4], x0[5], c0[0], c0[1], c0[2], aux[eom.A_RHO],
+                                 aux[eom.A_MACH])]
+    c_ad, c_bd = eom.rate_coefficients(P, *args)
+    return np.real(c_ad), np.real(c_bd)
 
 
 def exact_derivatives(trim_point, *, axes: str = "stability") -> Derivatives:
@@ -132,7 +135,7 @@ def exact_derivatives(trim_point, *, axes: str = "stability") -> Derivatives:
     plant = steady_plant(ac, trim_point.gravity, trim_point.disturbances)
     x0 = np.asarray(trim_point.state, float)
     c0 = np.asarray(trim_point.controls, float)
-    _, aux = plant.evaluate(x0, c0)
+    _, aux = plant.evaluate_point(x0, c0)
     if plant.complex_step:
         jac, method = _complex_step_jacobian(plant.P, x0, c0), "complex step"
     else:
@@ -227,7 +230,7 @@ def analytic_derivatives(trim_point, *, trim_coefficients: dict | None = None) -
                          "route")
     plant = steady_plant(ac, trim_point.gravity, trim_point.disturbances)
     x0, c0 = np.asarray(trim_point.state, float), np.asarray(trim_point.controls, float)
-    _, aux = plant.evaluate(x0, c0)
+    _, aux = plant.evaluate_point(x0, c0)
     alpha0, vt = trim_point.alpha, float(aux[eom.A_VT])
     rho, qbar = float(aux[eom.A_RHO]), float(aux[eom.A_QBAR])
     geo = ac.geometry

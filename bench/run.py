@@ -18,8 +18,8 @@ to the targets of docs/performance.md:
   same 10 coefficients;
 * start-up: ``import flightdyn`` in a fresh process (and whether it loaded numba, scipy,
   matplotlib, Dask, pyarrow or optvl), the warm ``flightdyn trim`` wall time;
-* cold compilation: with an empty kernel cache, the wall time of a first ``flightdyn trim``,
-  ``simulate``, ``demo`` and ``montecarlo`` (the batch kernel);
+* cold compilation: with an empty kernel cache, the wall and CPU time of a first
+  ``flightdyn trim``, ``modes``, ``simulate``, ``demo`` and ``montecarlo`` (the batch kernel);
 * thread scaling: the batch kernel at 1 and 2 threads in the same process, with the load
   average before each, so a scaling limit can be told from a busy machine.
 * the FCS in the loop (``bench/fcs_speed.py``): closed-loop batch against open-loop batch
@@ -429,6 +429,7 @@ def cold_compile(each: bool = True) -> dict:
     work = Path(tempfile.mkdtemp(prefix="flightdyn_bench_cold_"))
     commands = {
         "trim": ["trim", "navion", "--speed", "176ft/s", "--json"],
+        "modes": ["modes", "navion", "--speed", "176ft/s", "--json"],
         "simulate": ["simulate", "navion", "--speed", "176ft/s", "--input",
                      "doublet:de:amp=2deg,start=1,width=1", "--duration", "2", "-o",
                      str(work / "sim")],
@@ -657,7 +658,7 @@ def print_report(r: dict) -> None:
     cc = r.get("compile")
     if cc:
         print(f"cold kernel cache (load average {cc['loadavg_before']}): first run wall time")
-        for name in [n for n in ("trim", "simulate", "demo", "montecarlo") if n in cc]:
+        for name in [n for n in ("trim", "modes", "simulate", "demo", "montecarlo") if n in cc]:
             print(f"  flightdyn {name:<10} {cc[name]['wall_s']:7.1f} s wall, "
                   f"{cc[name]['cpu_s']:6.1f} s CPU"
                   + (f"   (target < {TARGETS['cold_demo_s']:.0f} s)" if name == "demo" else "")

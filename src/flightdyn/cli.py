@@ -416,7 +416,7 @@ def cmd_simulate(args):
     inputs = [parse_signal(s, commands) for s in args.input]
     integrator = Adaptive(output_dt=args.dt) if args.adaptive else RK4(dt=args.dt)
     out = output_directory(args.output, create=False)     # created when the run is done
-    _announce_compile(*SIMULATE_KERNELS)
+    _announce_compile(*SIMULATE_KERNELS, *(("fcs_kernel.cl_run",) if fcs is not None else ()))
     start = _start(args, ac)
     n_steps = args.duration / args.dt
     res = simulate(ac, start, inputs, args.duration, integrator=integrator,
@@ -462,7 +462,7 @@ def cmd_demo(args):
     from .trim import Condition, trim
     from .units import FT
     ac = load_aircraft(bundled_aircraft()["navion"])
-    _announce_compile(*SIMULATE_KERNELS)
+    _announce_compile(*SIMULATE_KERNELS, "fcs_kernel.cl_run")
     out = Path(args.output)
     tp = trim(ac, Condition(speed=176 * FT, altitude=0.0))
     written = [write_json(out / "trim.json", tp.as_dict())]

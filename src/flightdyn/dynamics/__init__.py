@@ -6,6 +6,7 @@ KERNELS = {
     "integrators.outputs_at": "the equations of motion (trim, linearization, the outputs of "
                               "simulate)",
     "integrators.rk4_run": "the RK4 loop (simulate)",
+    "fcs_kernel.cl_run": "the closed-loop RK4 loop (simulate with an FCS)",
     "batch.batch_parallel": "the batch kernel (Monte Carlo, all cores)",
     "batch.batch_serial": "the batch kernel (Monte Carlo on Dask workers)",
     "fcs_kernel.cl_batch_parallel": "the closed-loop batch kernel (Monte Carlo with an FCS, "

@@ -89,9 +89,16 @@ def dynamics_at(x, ctrl, P, xdot, aux) -> None:
     docs/performance.md); ``outputs_at`` is the one ``simulate`` compiles anyway, so trim,
     linearization and the simulation's outputs share it instead of compiling
     ``eom.dynamics`` as an entry point of its own, for real and for complex (complex-step)
-    arguments.  The same inlined kernel, so the same arithmetic.  ``x`` and ``ctrl`` are
-    copied (a read-only or strided array would be yet another specialization)."""
-    outputs_at(np.array(x, ndmin=2), np.array(ctrl, ndmin=2), P, xdot[None, :], aux[None, :])
+    arguments.  The same inlined kernel, so the same arithmetic."""
+    outputs_at(_row(x), _row(ctrl), P, xdot[None, :], aux[None, :])
+
+
+def _row(a):
+    """``a`` as a one-row C-contiguous, writable array (a view where it is one already: a
+    read-only or strided array would be yet another specialization)."""
+    if a.flags.c_contiguous and a.flags.writeable:
+        return a[None, :]
+    return np.array(a, ndmin=2)
 
 
 def steady_plant(aircraft, gravity: float = G0, disturbances=None, altitude: float = 0.0,

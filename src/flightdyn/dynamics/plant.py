@@ -7,6 +7,7 @@ import numpy as np
 
 from ..atmosphere import G0
 from . import eom
+from .integrators import outputs_at
 from .params import pack, with_air
 from .state import N_STATE
 
@@ -42,11 +43,27 @@ class Plant:
         x = x.astype(dtype, copy=False)
         ctrl = np.asarray(ctrl, dtype=dtype)
         if self.in_kernel:
-            eom.dynamics(x, ctrl, self.P, xdot, aux)
+            dynamics_at(x, ctrl, self.P, xdot, aux)
         else:
             c0, c_ad, c_bd = self.body_coefficients(x, ctrl)
             eom.dynamics_with(x, ctrl, self.P, c0, c_ad, c_bd, xdot, aux)
         return xdot, aux
+
+    def evaluate_point(self, x, ctrl):
+        """:meth:`evaluate` at one flight condition (airspeed above zero), as trim and
+        linearization need it.  A kernel model evaluates a real point in the complex-step
+        specialization of the equations and returns the real parts: they are the real
+        evaluation bit for bit (every function of :mod:`flightdyn.complex_step` is
+        f(a) + i b f'(a), numba's complex +, -, *, / at zero imaginary parts round as the
+        real operations do, and the kernels branch on real parts), so a trim, ``linearize``
+        or ``modes`` compiles the equations of motion once, for complex steps, instead of
+        twice (docs/performance.md).  Not for a body at rest: a complex division by zero
+        raises where the real one gives inf."""
+        x, ctrl = np.asarray(x), np.asarray(ctrl)
+        if not self.in_kernel or np.iscomplexobj(x) or np.iscomplexobj(ctrl):
+            return self.evaluate(x, ctrl)
+        xdot, aux = self.evaluate(x.astype(complex), ctrl.astype(complex))
+        return xdot.real.copy(), aux.real.copy()
 
     def body_coefficients(self, x, ctrl):
         """Python path: the model's coefficients at state x, rotated to body axes."""
@@ -63,6 +80,25 @@ class Plant:
 
     def rhs(self, x, ctrl):
         return self.evaluate(x, ctrl)[0]
+
+
+def dynamics_at(x, ctrl, P, xdot, aux) -> None:
+    """``eom.dynamics(x, ctrl, P, xdot, aux)`` called from Python, through the compiled
+    :func:`~flightdyn.dynamics.integrators.outputs_at` on one row.  Every compiled entry
+    point holds the whole airframe (tens of seconds of compilation for each specialization,
+    docs/performance.md); ``outputs_at`` is the one ``simulate`` compiles anyway, so trim,
+    linearization and the simulation's outputs share it instead of compiling
+    ``eom.dynamics`` as an entry point of its own, for real and for complex (complex-step)
+    arguments.  The same inlined kernel, so the same arithmetic."""
+    outputs_at(_row(x), _row(ctrl), P, xdot[None, :], aux[None, :])
+
+
+def _row(a):
+    """``a`` as a one-row C-contiguous, writable array (a view where it is one already: a
+    read-only or strided array would be yet another specialization)."""
+    if a.flags.c_contiguous and a.flags.writeable:
+        return a[None, :]
+    return np.array(a, ndmin=2)
 
 
 def steady_plant(aircraft, gravity: float = G0, disturbances=None, altitude: float = 0.0,

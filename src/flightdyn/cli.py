@@ -281,14 +281,14 @@ def _condition(args, ac=None):
                      heading=args.heading)
 
 
-SIMULATE_KERNELS = ("eom.dynamics", "integrators.rk4_run", "integrators.outputs_at")
+SIMULATE_KERNELS = ("integrators.outputs_at", "integrators.rk4_run")
 
 
 def _announce_compile(*names):
     """Say which compiled kernels this command is about to build (first run only)."""
     from ._jit import CACHE_DIR
     from .dynamics import KERNELS, uncached
-    todo = uncached(names or ("eom.dynamics",))
+    todo = uncached(names or ("integrators.outputs_at",))
     if todo:
         what = "; ".join(f"{KERNELS[n]} ({n})" for n in todo)
         print(f"compiling, first run only (cached in {CACHE_DIR.parent}): {what}; tens of "
@@ -418,7 +418,7 @@ def cmd_simulate(args):
     inputs = [parse_signal(s, commands) for s in args.input]
     integrator = Adaptive(output_dt=args.dt) if args.adaptive else RK4(dt=args.dt)
     out = output_directory(args.output, create=False)     # created when the run is done
-    _announce_compile(*SIMULATE_KERNELS)
+    _announce_compile(*SIMULATE_KERNELS, *(("fcs_kernel.cl_run",) if fcs is not None else ()))
     start = _start(args, ac)
     n_steps = args.duration / args.dt
     res = simulate(ac, start, inputs, args.duration, integrator=integrator,
@@ -464,7 +464,7 @@ def cmd_demo(args):
     from .trim import Condition, trim
     from .units import FT
     ac = load_aircraft(bundled_aircraft()["navion"])
-    _announce_compile(*SIMULATE_KERNELS)
+    _announce_compile(*SIMULATE_KERNELS, "fcs_kernel.cl_run")
     out = Path(args.output)
     tp = trim(ac, Condition(speed=176 * FT, altitude=0.0))
     written = [write_json(out / "trim.json", tp.as_dict())]
@@ -682,8 +682,8 @@ def _campaign_kernels(spec, distributed: bool) -> tuple[str, ...]:
     if isinstance(spec, LawCampaignSpec):
         return "round_earth.rhs", f"round_fcs.{kind}"
     if getattr(spec, "fcs", None) is not None:
-        return "eom.dynamics", f"fcs_kernel.cl_{kind}"
-    return "eom.dynamics", f"batch.{kind}"
+        return "integrators.outputs_at", f"fcs_kernel.cl_{kind}"
+    return "integrators.outputs_at", f"batch.{kind}"
 
 
 def cmd_montecarlo(args):

@@ -41,6 +41,9 @@ def source_coefficients(kind, K, o, alpha, beta, vt, p, q, r, da, de, dr, b, cba
 def aero_coefficients(kind, K, o, alpha, beta, vt, p, q, r, da, de, dr, b, cbar, rho, mach):
     if kind == KIND_DERIVATIVES:      # the common case first: one call, no dispatch layers
         return derivative_coefficients(K, o, alpha, beta, vt, p, q, r, da, de, dr, b, cbar)
+    if kind == KIND_DAVEML:           # straight to the program: a dispatch layer fewer
+        return daveml_coefficients(K, o, alpha, beta, vt, p, q, r, da, de, dr, b, cbar, rho,
+                                   mach)
     if kind == KIND_STALL:            # the inner model's block follows the stall block
         inner = o + S_INNER
         c, c_ad, c_bd = source_coefficients(int(K[o + S_INNER_KIND]), K, inner, alpha, beta,

@@ -45,6 +45,10 @@ OP_FUSED = 42
 # Subscripts go through unsigned integers: numba then skips the negative-index wraparound
 # (a sign test and fix-up per subscript), which took a third of the interpreter's time.
 ix = np.uint64
+# The interpreter and the real-valued block kernels allocate nothing: compiled without
+# reference counting (numba's ``_nrt=False``; an allocation there is a compile error), the
+# arrays they see are held by their callers.
+NORC = {"_nrt": False}
 
 # lookup modes: extrapolation below (1) and above (2) the breakpoints, and interpolation
 LOOK_EXTRAP_LO, LOOK_EXTRAP_HI = 1, 2
@@ -92,7 +96,7 @@ def _lookup(K, bp, n, lo, hi, mode, x):
     return t, float(a)
 
 
-@kernel
+@kernel(**NORC)
 def _table_n(K, p, desc, regs):
     """Multilinear interpolation over any number of dimensions: descriptor at K[p + desc]
     = [n_dims, data offset, (lookup register, stride) per dimension]."""
@@ -148,7 +152,7 @@ def _muladd(K, j, regs):
             + regs[ix(int(K[ix(j + 4)]))])
 
 
-@kernel
+@kernel(**NORC)
 def run_program(K, p, regs):
     """Execute the program at K[p] on ``regs`` (initialised and with its inputs set)."""
     n_ops = int(K[ix(p + PR_NOPS)])
@@ -309,45 +313,35 @@ B_HEADER = B_REGS + 1
 N_CHANNEL_REGS = len(CHANNELS)
 
 
-def _registers_real(K, o, z):
-    pr = o + int(K[o + B_PROGRAM])
-    area = o + int(K[o + B_REGS])
-    return K[area:area + int(K[pr + PR_NREGS]) + N_CHANNEL_REGS]
+@kernel(inline="always")
+def _registers_real(K, o):
+    """The block's own register area in K (registers, then the channel area), initialised
+    by the packing: the constants there are never written, every other register is written
+    before it is read."""
+    pr = o + int(K[ix(o + B_PROGRAM)])
+    area = o + int(K[ix(o + B_REGS)])
+    return K[area:area + int(K[ix(pr + PR_NREGS)]) + N_CHANNEL_REGS]
 
 
+@kernel(inline="always")
 def _registers_step(K, o, z):
-    pr = o + int(K[o + B_PROGRAM])
-    init = pr + int(K[pr + PR_INIT])
-    n = int(K[pr + PR_NREGS])
+    """A fresh complex copy of the initial registers (complex step; z is the inputs'
+    complex zero)."""
+    pr = o + int(K[ix(o + B_PROGRAM)])
+    init = pr + int(K[ix(pr + PR_INIT)])
+    n = int(K[ix(pr + PR_NREGS)])
     regs = np.zeros(n + N_CHANNEL_REGS, dtype=np.complex128)
     regs[:n] = K[init:init + n] + z
     return regs
 
 
-def registers(K, o, z):
-    """The program's registers, then the channel area, for inputs of z's type.  Real values
-    run in the block's own register area, initialised by the packing (the constants there
-    are never written, every other register is written before it is read): no allocation
-    per call.  Complex values (complex step) get a fresh copy.  Compiled, the same two
-    forms by numba type."""
-    return _registers_step(K, o, z) if isinstance(z, complex) else _registers_real(K, o, z)
-
-
-@on_numba_import
-def _register_overload():
-    from numba import types
-    from numba.extending import overload
-    overload(registers, jit_options={"cache": True})(
-        lambda K, o, z: _registers_step if isinstance(z, types.Complex) else _registers_real)
-
-
-@kernel(inline="always")     # into its two callers: a call of its own cost a fifth of a block
-def block_outputs(K, o, vt, alpha, beta, p, q, r, da, de, dr, throttle, mach, rho, h, a):
-    """The six mapped outputs of the block at K[o], in SI, for the given channels (h and
-    a, the ISA altitude and speed of sound at density rho, are read only by a block that
-    needs them: see :func:`_air`)."""
+@kernel(inline="always")     # into the block kernels: a call of its own cost a fifth of a block
+def block_outputs(K, o, regs, vt, alpha, beta, p, q, r, da, de, dr, throttle, mach, rho, h,
+                  a):
+    """The six mapped outputs of the block at K[o], in SI, for the given channels, run in
+    the registers ``regs`` (h and a, the ISA altitude and speed of sound at density rho,
+    are read only by a block that needs them: see :func:`_air`)."""
     z = 0.0 * (vt + alpha + beta + p + q + r + da + de + dr + throttle + mach + rho)
-    regs = registers(K, o, z)
     pr = o + int(K[ix(o + B_PROGRAM)])
     c = int(K[ix(pr + PR_NREGS)])                 # the channel area, in CHANNELS order
     regs[ix(c + CH_VT)] = vt + z
@@ -389,19 +383,17 @@ def _out(K, o, i, regs, z):
     return K[ix(o + B_SCALE + i)] * regs[ix(reg)]
 
 
-@kernel
-def daveml_coefficients(K, o, alpha, beta, vt, p, q, r, da, de, dr, b, cbar, rho, mach):
-    """Aerodynamic kernel of a DAVE-ML model: (value, d/d alphadot_hat, d/d betadot_hat)
-    in the model's frames; moments moved from the moment reference centre to the CM,
-    M_cm = M_ref - d x F with d the CM position relative to the reference (body axes)."""
+@kernel(inline="always")
+def _coefficients(K, o, regs, alpha, beta, vt, p, q, r, da, de, dr, b, cbar, rho, mach):
+    """:func:`daveml_coefficients` in the registers ``regs``."""
     z = 0.0 * (alpha + beta + vt + p + q + r + da + de + dr + rho + mach)
     h, a = z, z
     if K[ix(o + B_AIR)] != 0.0:
         h, a = _air(rho + z)
-    c0, c1, c2, c3, c4, c5 = block_outputs(K, o, vt, alpha, beta, p, q, r, da, de, dr, z,
-                                           mach, rho, h, a)
-    if K[o + B_TRANSFER] != 0.0:            # body axes (checked when the block is packed)
-        dx, dy, dz = K[o + B_CM], K[o + B_CM + 1], K[o + B_CM + 2]
+    c0, c1, c2, c3, c4, c5 = block_outputs(K, o, regs, vt, alpha, beta, p, q, r, da, de, dr,
+                                           z, mach, rho, h, a)
+    if K[ix(o + B_TRANSFER)] != 0.0:        # body axes (checked when the block is packed)
+        dx, dy, dz = K[ix(o + B_CM)], K[ix(o + B_CM + 1)], K[ix(o + B_CM + 2)]
         c3 = c3 - (dy * c2 - dz * c1) / b
         c4 = c4 - (dz * c0 - dx * c2) / cbar
         c5 = c5 - (dx * c1 - dy * c0) / b
@@ -409,10 +401,85 @@ def daveml_coefficients(K, o, alpha, beta, vt, p, q, r, da, de, dr, b, cbar, rho
     return (c0, c1, c2, c3, c4, c5), zeros, zeros
 
 
+@kernel(inline="always")
+def _thrust(K, o, regs, rho, vt, throttle):
+    """:func:`daveml_thrust` in the registers ``regs``."""
+    z = 0.0 * (rho + vt + throttle)
+    h, a = _air(rho + z)         # once: the block's altitude and sound-speed channels too
+    return block_outputs(K, o, regs, vt, z, z, z, z, z, z, z, z, throttle, vt / a, rho, h,
+                         a)[0]
+
+
+# Each block kernel in two compiled forms, chosen by the inputs' type (by Python type when
+# called from Python or interpreted, by numba type when compiled: the overloads below):
+# real inputs run in the block's own register area in K and allocate nothing, so that form
+# is compiled without reference counting (its caller holds K): the atomic increments and
+# decrements of K and of the register view around each block and interpreter call are
+# gone (docs/performance.md, DAVE-ML aircraft).  Complex inputs (complex step) get a fresh
+# register copy.
+
+@kernel(**NORC)
+def _coefficients_real(K, o, alpha, beta, vt, p, q, r, da, de, dr, b, cbar, rho, mach):
+    return _coefficients(K, o, _registers_real(K, o), alpha, beta, vt, p, q, r, da, de, dr, b,
+                         cbar, rho, mach)
+
+
 @kernel
+def _coefficients_step(K, o, alpha, beta, vt, p, q, r, da, de, dr, b, cbar, rho, mach):
+    z = 0.0 * (alpha + beta + vt + p + q + r + da + de + dr + rho + mach)
+    return _coefficients(K, o, _registers_step(K, o, z), alpha, beta, vt, p, q, r, da, de, dr,
+                         b, cbar, rho, mach)
+
+
+@kernel(**NORC)
+def _thrust_real(K, o, rho, vt, throttle):
+    return _thrust(K, o, _registers_real(K, o), rho, vt, throttle)
+
+
+@kernel
+def _thrust_step(K, o, rho, vt, throttle):
+    return _thrust(K, o, _registers_step(K, o, 0.0 * (rho + vt + throttle)), rho, vt,
+                   throttle)
+
+
+def _complex(*x) -> bool:
+    return any(isinstance(v, complex) for v in x)
+
+
+def daveml_coefficients(K, o, alpha, beta, vt, p, q, r, da, de, dr, b, cbar, rho, mach):
+    """Aerodynamic kernel of a DAVE-ML model: (value, d/d alphadot_hat, d/d betadot_hat)
+    in the model's frames; moments moved from the moment reference centre to the CM,
+    M_cm = M_ref - d x F with d the CM position relative to the reference (body axes)."""
+    x = (alpha, beta, vt, p, q, r, da, de, dr, b, cbar, rho, mach)
+    form = _coefficients_step if _complex(*x) else _coefficients_real
+    return form(K, o, *x)
+
+
 def daveml_thrust(K, o, rho, vt, throttle):
     """Thrust (N, along +x body) of a DAVE-ML propulsion block; Mach from the ISA speed of
     sound at the density altitude."""
-    z = 0.0 * (rho + vt + throttle)
-    h, a = _air(rho + z)         # once: the block's altitude and sound-speed channels too
-    return block_outputs(K, o, vt, z, z, z, z, z, z, z, z, throttle, vt / a, rho, h, a)[0]
+    form = _thrust_step if _complex(rho, vt, throttle) else _thrust_real
+    return form(K, o, rho, vt, throttle)
+
+
+@on_numba_import
+def _register_overloads():
+    """The compiled counterparts of the two block kernels' choice of form, inlined into
+    their callers (no call, and so no reference count, of their own)."""
+    from numba import types
+    from numba.extending import overload
+
+    def real_or_step(real, step, *x):
+        return step if any(isinstance(t, types.Complex) for t in x) else real
+
+    @overload(daveml_coefficients, inline="always")
+    def _coefficients(K, o, alpha, beta, vt, p, q, r, da, de, dr, b, cbar, rho, mach):
+        form = real_or_step(_coefficients_real, _coefficients_step, alpha, beta, vt, p, q, r,
+                            da, de, dr, b, cbar, rho, mach)
+        return (lambda K, o, alpha, beta, vt, p, q, r, da, de, dr, b, cbar, rho, mach:
+                form(K, o, alpha, beta, vt, p, q, r, da, de, dr, b, cbar, rho, mach))
+
+    @overload(daveml_thrust, inline="always")
+    def _thrust(K, o, rho, vt, throttle):
+        form = real_or_step(_thrust_real, _thrust_step, rho, vt, throttle)
+        return lambda K, o, rho, vt, throttle: form(K, o, rho, vt, throttle)

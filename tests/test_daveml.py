@@ -3,6 +3,7 @@ the NESC F-16 trimmed at the F-16 package's published case-11 condition, the nam
 of bad files, and the F-16 flying identically in simulate and the batch kernel."""
 
 import math
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -14,6 +15,7 @@ from flightdyn.bundled import DATA as BUNDLED, bundled_aircraft
 from flightdyn.cli import main
 from flightdyn.daveml import Program, read_daveml, run_checks
 from flightdyn.daveml import kernel as dk
+from flightdyn.dynamics.plant import Plant
 from flightdyn.errors import InputError
 from flightdyn.units import FT, SLUG
 
@@ -146,6 +148,26 @@ def test_f16_flies_identically_in_simulate_and_batch(f16):
     hist = fd.simulate(f16, tp, signals, 4.0, integrator=fd.RK4(dt=0.01))
     assert_matches(run_one(f16, tp, signals, n_steps=400), hist)
     assert abs(hist["q"]).max() > math.radians(2.0)        # the inputs did something
+
+
+
+def test_evaluations_leave_no_reference_behind(f16):
+    """The real-valued block kernels and the interpreter run without reference counting,
+    on arrays their callers hold (docs/performance.md, DAVE-ML aircraft).  The compiled
+    equations wrap the parameter array for each call and let it go at the end: a reference
+    kept (or dropped twice) inside would change its count.  After 100 real and 100 complex
+    evaluations of the F-16 it is what it was, and the real evaluation is the complex
+    one's real part bit for bit."""
+    tp = fd.trim(f16, fd.Condition(speed=565.6854 * FT, altitude=TRIM_H))
+    plant = Plant(f16)
+    x, c = tp.state * 1.01, tp.controls * 1.02
+    before = sys.getrefcount(plant.P)
+    for _ in range(100):
+        xdot, _ = plant.evaluate(x, c)
+        xdot_c, _ = plant.evaluate(x.astype(complex), c.astype(complex))
+    after = sys.getrefcount(plant.P)      # not inside the assert: pytest holds its operands
+    assert after == before
+    assert np.array_equal(xdot, xdot_c.real) and np.any(xdot != 0.0)
 
 
 # -- bad files -----------------------------------------------------------------------------

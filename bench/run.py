@@ -456,7 +456,9 @@ def startup(repeats: int) -> dict:
 def cold_compile(each: bool = True) -> dict:
     """First runs on an empty kernel cache (FLIGHTDYN_CACHE_DIR in a temporary directory):
     each command in its own fresh cache (``each``), and the sequence demo -> montecarlo in
-    one (what a new user meets: ``make demo``, then a first campaign)."""
+    one (what a new user meets: ``make demo``, then a first campaign).  The commands choose
+    their engine as they do for a user (on an empty cache the demo runs interpreted);
+    ``demo --engine compiled`` measures what compiling the demo's kernels costs."""
     disp = BENCH / "dispersions_summary.toml"
     work = Path(tempfile.mkdtemp(prefix="flightdyn_bench_cold_"))
     commands = {
@@ -466,6 +468,7 @@ def cold_compile(each: bool = True) -> dict:
                      "doublet:de:amp=2deg,start=1,width=1", "--duration", "2", "-o",
                      str(work / "sim")],
         "demo": ["demo", "-o", str(work / "demo")],
+        "demo_compiled": ["demo", "--engine", "compiled", "-o", str(work / "demo_compiled")],
         "montecarlo": ["montecarlo", "navion", "--dispersions", str(disp), "--n", "200",
                        "--seed", "1", "-o", str(work / "mc"), "--no-plots"],
     }
@@ -701,8 +704,10 @@ def print_report(r: dict) -> None:
     cc = r.get("compile")
     if cc:
         print(f"cold kernel cache (load average {cc['loadavg_before']}): first run wall time")
-        for name in [n for n in ("trim", "modes", "simulate", "demo", "montecarlo") if n in cc]:
-            print(f"  flightdyn {name:<10} {cc[name]['wall_s']:7.1f} s wall, "
+        for name in [n for n in ("trim", "modes", "simulate", "demo", "demo_compiled",
+                                 "montecarlo") if n in cc]:
+            label = "demo --engine compiled" if name == "demo_compiled" else name
+            print(f"  flightdyn {label:<10} {cc[name]['wall_s']:7.1f} s wall, "
                   f"{cc[name]['cpu_s']:6.1f} s CPU"
                   + (f"   (target < {TARGETS['cold_demo_s']:.0f} s)" if name == "demo" else "")
                   + (f"   said: {cc[name]['said'][0]}" if cc[name]["said"] else ""))

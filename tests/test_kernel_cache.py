@@ -128,7 +128,8 @@ def test_the_compile_notice_names_real_cached_entry_points():
     from flightdyn.dynamics import KERNELS
     for name in KERNELS:
         module, function = name.split(".")
-        kernel = getattr(importlib.import_module(f"flightdyn.dynamics.{module}"), function)
+        package = "disturbances" if module == "kernels" else "dynamics"
+        kernel = getattr(importlib.import_module(f"flightdyn.{package}.{module}"), function)
         assert kernel._cache._cache_file._index_name.startswith(f"{name}-"), name
     law = LawCampaignSpec.__new__(LawCampaignSpec)
     assert _campaign_kernels(law, distributed=False) == ("round_earth.rhs",

@@ -80,10 +80,25 @@ def test_an_unknown_engine_is_refused(aircraft):
         fd.trim(aircraft["navion"], fd.Condition(speed=50.0), engine="jit")
 
 
+CHOICES = """
+import json, flightdyn as fd
+from flightdyn.trim import engine_for
+print(json.dumps({n: engine_for(fd.load_aircraft(n))
+                  for n in ("navion", "b747", "navion_tables", "f16")}))
+"""
+
+
 def test_the_command_line_trims_interpreted_except_dave_ml_programs(aircraft):
-    assert {name: engine_for(ac) for name, ac in aircraft.items()} == {
-        "navion": "python", "b747": "python", "navion_tables": "python"}
-    assert engine_for(fd.load_aircraft(bundled_aircraft()["f16"])) == "compiled"
+    """In a fresh process, with the equations in the kernel cache: interpreted, unless the
+    aircraft file is a DAVE-ML program (loading it ran its check cases compiled, numba is
+    loaded); in this process, where numba is loaded, compiled for all."""
+    fd.trim(aircraft["navion"], fd.Condition(speed=60.0))        # the equations are cached
+    p = subprocess.run([sys.executable, "-c", CHOICES], capture_output=True, text=True,
+                       timeout=300)
+    assert p.returncode == 0, p.stderr
+    assert json.loads(p.stdout) == {"navion": "python", "b747": "python",
+                                     "navion_tables": "python", "f16": "compiled"}
+    assert {engine_for(ac) for ac in aircraft.values()} == {"compiled"}
 
 
 @pytest.mark.parametrize("x", [0.3, 0.3 + 1e-30j, -2.0 + 3e-30j])

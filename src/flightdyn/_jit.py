@@ -32,7 +32,8 @@ Two rules keep the machine code honest (:mod:`flightdyn._kernel_cache`):
 
 The few modules that use numba directly (``prange``, a plain ``njit``) import it from here
 (``from flightdyn._jit import njit, prange``), so the cache directory is set before they
-decorate anything.
+decorate anything; a module that must import without numba binds ``prange`` with
+:func:`bind_prange` instead.
 """
 
 from __future__ import annotations
@@ -99,11 +100,17 @@ def _say(text: str) -> None:
 
 
 @functools.cache
+def cache_path() -> Path:
+    """The hashed cache directory of this process, found on first use (hashing the sources
+    takes 10-40 ms, which a run that compiles nothing need not pay) and not created."""
+    return cache_dir()
+
+
+@functools.cache
 def _cache_state() -> tuple[Path, str]:
     """(the hashed cache directory, why it cannot be written or ''): the module's
-    ``CACHE_DIR`` and ``CACHE_ENABLED``, found on first use (hashing the sources takes
-    10-40 ms, which a run that compiles nothing need not pay)."""
-    path = cache_dir()
+    ``CACHE_DIR`` and ``CACHE_ENABLED`` (which creates the directory)."""
+    path = cache_path()
     return path, _unwritable(path)
 
 
@@ -132,6 +139,19 @@ def on_numba_import(hook):
         else:
             hook()
     return hook
+
+
+def bind_prange(namespace: dict) -> None:
+    """Bind ``prange`` in a kernel module's ``namespace`` (its ``globals()``): ``range``
+    until numba is imported, numba's ``prange`` from then on, before anything compiles.  So
+    a module of parallel batch kernels imports without numba, and a run that only
+    interprets kernels never loads it."""
+    namespace["prange"] = range
+
+    @on_numba_import
+    def _bind():
+        from numba import prange
+        namespace["prange"] = prange
 
 
 def _numba():

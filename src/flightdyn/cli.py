@@ -9,11 +9,14 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import re
 import sys
+from contextlib import ExitStack
 from pathlib import Path
 
 from . import __version__, cli_aircraft, cli_fcs
+from .engine import ENGINES, POINT_EVALUATIONS
 from .errors import FlightdynError, InputError, plain
 from .cli_air import (add_disturbances_flag, add_rms_parser, cmd_rms, demo_gust,
                       disturbances_of)
@@ -58,6 +61,14 @@ def _add_trim_flags(p, required=True):
     g.add_argument("--gamma", type=_quantity("angle", "--gamma"),
                    help="flight-path angle (climb > 0), e.g. 3deg")
     g.add_argument("--heading", type=_quantity("angle", "--heading"), default=0.0)
+    _add_engine_flag(p)
+
+
+def _add_engine_flag(p):
+    p.add_argument("--engine", choices=ENGINES, default=None,
+                   help="run the flight kernels compiled, interpreted (python), or whichever "
+                        "is faster for this job (auto, the default; FLIGHTDYN_ENGINE sets "
+                        "another): docs/cli.md, \"Compiled or interpreted\"")
 
 
 class _Parser(argparse.ArgumentParser):
@@ -125,6 +136,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("demo", help="trim, analyse and simulate the bundled Navion")
     p.add_argument("-o", "--output", default="out/demo", metavar="DIR")
+    _add_engine_flag(p)
 
     _add_linear_parsers(sub)
     add_rms_parser(sub, _add_aircraft, _add_trim_flags)
@@ -284,15 +296,25 @@ def _condition(args, ac=None):
 SIMULATE_KERNELS = ("integrators.outputs_at", "integrators.rk4_run")
 
 
-def _announce_compile(*names):
-    """Say which compiled kernels this command is about to build (first run only)."""
-    from ._jit import CACHE_DIR
-    from .dynamics import KERNELS, uncached
-    todo = uncached(names or ("integrators.outputs_at",))
-    if todo:
-        what = "; ".join(f"{KERNELS[n]} ({n})" for n in todo)
-        print(f"compiling, first run only (cached in {CACHE_DIR.parent}): {what}; tens of "
-              "seconds each (docs/performance.md) ...", file=sys.stderr, flush=True)
+# The command being run: its requested engine and the scope its kernels run in (main).
+_COMMAND = {"engine": "auto", "scope": None}
+
+
+def _announce_compile(*names, evaluations=POINT_EVALUATIONS, aircraft=None, engine=None):
+    """Choose the engine for a job calling the compiled entry points ``names`` (default:
+    the equations) for about ``evaluations`` evaluations of ``aircraft``'s equations
+    (flightdyn.engine), say what will be compiled or why it runs interpreted, and run the
+    rest of the command interpreted when that is the choice."""
+    from .engine import choose
+    choice = choose(engine or _COMMAND["engine"], names or ("integrators.outputs_at",),
+                    evaluations, aircraft)
+    text = choice.describe()
+    if text and (choice.engine == "compiled" or (choice.python_s or 0.0) >= 1.0):
+        print(f"flightdyn: {text}", file=sys.stderr, flush=True)
+    scope = _COMMAND["scope"]
+    if choice.engine == "python" and scope is not None:
+        scope.enter_context(choice.scope())
+    return choice
 
 
 def cmd_validate(args):
@@ -321,12 +343,10 @@ def cmd_validate(args):
 
 
 def cmd_trim(args):
-    from .trim import engine_for, trim
+    from .trim import trim
     ac = _load(args.aircraft)
-    engine = engine_for(ac)             # one trim: interpreted unless a DAVE-ML program
-    if engine == "compiled":
-        _announce_compile()
-    tp = trim(ac, _condition(args, ac), disturbances=disturbances_of(args), engine=engine)
+    _announce_compile(aircraft=ac)
+    tp = trim(ac, _condition(args, ac), disturbances=disturbances_of(args))
     if tp.details.get("aero_out_of_range"):
         print("flightdyn: warning: the trim lies outside the aerodynamic table; its "
               "coefficients are held at the table's edge there (out_of_range = \"clamp\")",
@@ -418,9 +438,13 @@ def cmd_simulate(args):
     inputs = [parse_signal(s, commands) for s in args.input]
     integrator = Adaptive(output_dt=args.dt) if args.adaptive else RK4(dt=args.dt)
     out = output_directory(args.output, create=False)     # created when the run is done
-    _announce_compile(*SIMULATE_KERNELS, *(("fcs_kernel.cl_run",) if fcs is not None else ()))
-    start = _start(args, ac)
     n_steps = args.duration / args.dt
+    _announce_compile(*SIMULATE_KERNELS, *(("fcs_kernel.cl_run",) if fcs is not None else ()),
+                      *(("kernels.disturbance_history",) if args.disturbances else ()),
+                      evaluations=_flight_evaluations(n_steps, args.save_every,
+                                                      adaptive=args.adaptive, fcs=fcs),
+                      aircraft=ac)
+    start = _start(args, ac)
     res = simulate(ac, start, inputs, args.duration, integrator=integrator,
                    save_every=args.save_every, noise=_noise(args),
                    disturbances=disturbances_of(args),
@@ -441,6 +465,16 @@ def cmd_simulate(args):
     print(f"simulated {ac.name} for {res.time[-1]:.6g} s ({len(res.time)} samples); wrote:")
     for p in written:
         print(f"  {p}")
+
+
+def _flight_evaluations(n_steps, save_every=1, adaptive=False, fcs=None) -> float:
+    """About how many evaluations of the equations a flight of ``n_steps`` output steps
+    costs: four RK4 stages and the outputs of each kept sample (an adaptive run: about
+    six evaluations per output step), half as much again with an FCS in the loop (its
+    evaluation is about half the airframe's, interpreted) and a trim."""
+    per_step = 6.0 if adaptive else 4.0
+    n = n_steps * per_step + n_steps / save_every
+    return n * (1.5 if fcs is not None else 1.0) + POINT_EVALUATIONS
 
 
 def _noise(args):
@@ -464,7 +498,12 @@ def cmd_demo(args):
     from .trim import Condition, trim
     from .units import FT
     ac = load_aircraft(bundled_aircraft()["navion"])
-    _announce_compile(*SIMULATE_KERNELS, "fcs_kernel.cl_run")
+    # the doublets (30 s), the gust (10 s), the rudder pulse without and with the damper
+    # (30 s each), each at 100 steps/s; the trim, modes and margins are point work
+    flights = (_flight_evaluations(3000) + _flight_evaluations(1000)
+               + _flight_evaluations(3000) + _flight_evaluations(3000, fcs=True))
+    _announce_compile(*SIMULATE_KERNELS, "fcs_kernel.cl_run",
+                      "kernels.disturbance_history", evaluations=flights, aircraft=ac)
     out = Path(args.output)
     tp = trim(ac, Condition(speed=176 * FT, altitude=0.0))
     written = [write_json(out / "trim.json", tp.as_dict())]
@@ -494,10 +533,17 @@ def cmd_demo(args):
         print(f"  {p}")
 
 
+def _load_for_a_trim(path):
+    """The aircraft, with the engine chosen for a trim and a linearization of it."""
+    ac = _load(path)
+    _announce_compile(aircraft=ac)
+    return ac
+
+
 def _trim_point(args):
     from .trim import trim
     ac = _load(args.aircraft)
-    _announce_compile()
+    _announce_compile(aircraft=ac)
     return trim(ac, _condition(args, ac), disturbances=disturbances_of(args))
 
 
@@ -517,8 +563,8 @@ def _linear_source(args):
                              "derivatives directly (add --speed to trim instead)")
         return load_linear_model(path)
     from .trim import trim
-    _announce_compile()
     ac = _load(args.aircraft)
+    _announce_compile(aircraft=ac)
     return dimensional_derivatives(trim(ac, _condition(args, ac),
                                         disturbances=disturbances_of(args)),
                                    route=args.route or "exact")
@@ -604,7 +650,8 @@ def cmd_compare(args):
     from .trim import trim
     ac = _load(args.aircraft)
     inputs = [parse_signal(s) for s in args.input]
-    _announce_compile(*SIMULATE_KERNELS)
+    _announce_compile(*SIMULATE_KERNELS, evaluations=_flight_evaluations(args.duration / args.dt),
+                      aircraft=ac)
     air = disturbances_of(args)         # the steady part: the linear models have no gusts
     tp = trim(ac, _condition(args), disturbances=air.steady() if air else None)
     nonlinear = simulate(ac, tp, inputs, args.duration, integrator=RK4(dt=args.dt),
@@ -700,7 +747,8 @@ def cmd_montecarlo(args):
     ac = _load(args.aircraft)
     spec = load_campaign(args.dispersions, ac, disturbances=disturbances_of(args),
                          fcs=cli_fcs.load_fcs_arg(args.fcs) if args.fcs else None)
-    _announce_compile(*_campaign_kernels(spec, distributed=bool(args.scheduler or args.workers)))
+    _announce_compile(*_campaign_kernels(spec, distributed=bool(args.scheduler or args.workers)),
+                      engine="compiled")
     campaign = Campaign.create(ac, spec, seed=args.seed)
     common = dict(chunk_size=args.chunk_size, progress=_campaign_progress(),
                   plots=not args.no_plots)
@@ -756,7 +804,7 @@ def cmd_avl_derivatives(args):
         condition, mach = None, args.mach
         if args.speed is not None:
             from .trim import trim
-            _announce_compile()
+            _announce_compile(aircraft=ac)
             tp = trim(ac, _condition(args))
             alpha, beta, controls = tp.alpha, tp.beta, tp.controls[:3]
             if mach is None and model.mach == "flight":
@@ -837,7 +885,7 @@ COMMANDS = {"validate": cmd_validate, "trim": cmd_trim, "simulate": cmd_simulate
             "compare": cmd_compare, "montecarlo": cmd_montecarlo,
             "avl-derivatives": cmd_avl_derivatives, "tabulate": cmd_tabulate,
             **cli_aircraft.COMMANDS,
-            "rms": lambda args: cmd_rms(args, _load, _condition),
+            "rms": lambda args: cmd_rms(args, _load_for_a_trim, _condition),
             "margins": lambda a: cli_fcs.cmd_margins(a, _load, _condition, _announce_compile)}
 
 
@@ -845,7 +893,16 @@ def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     from .cli_scenario import COMMANDS as _SCENARIO_COMMANDS
     try:
-        status = {**COMMANDS, **_SCENARIO_COMMANDS}[args.command](args)
+        engine = getattr(args, "engine", None) or os.environ.get("FLIGHTDYN_ENGINE") or "auto"
+        if engine not in ENGINES:
+            raise InputError(f"FLIGHTDYN_ENGINE must be one of {', '.join(ENGINES)}, got "
+                             f"{engine!r}")
+        with ExitStack() as scope:
+            _COMMAND.update(engine=engine, scope=scope)
+            try:
+                status = {**COMMANDS, **_SCENARIO_COMMANDS}[args.command](args)
+            finally:
+                _COMMAND.update(engine="auto", scope=None)
         if status:
             return status
     except FlightdynError as exc:

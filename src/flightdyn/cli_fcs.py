@@ -7,17 +7,13 @@ import json
 import math
 from pathlib import Path
 
-from .bundled import bundled_fcs
 from .errors import InputError
 
 
 def load_fcs_arg(name_or_path: str):
     """An FCS file path, or the name of a bundled one."""
     from .fcs import load_fcs
-    path = Path(name_or_path)
-    if not path.exists() and not path.suffix:
-        path = bundled_fcs().get(name_or_path, path)
-    return load_fcs(path)
+    return load_fcs(name_or_path)
 
 
 def add_fcs_flag(p, *, dt: bool = False):

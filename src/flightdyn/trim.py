@@ -269,14 +269,12 @@ ENGINES = ("compiled", "python")
 
 
 def engine_for(aircraft) -> str:
-    """The faster engine for one trim of ``aircraft`` in a fresh process: ``"python"``
-    unless a DAVE-ML program computes its aerodynamics or thrust (loading such a file
-    runs the program's check cases compiled, so numba is loaded already; docs/performance.md,
-    "Command wall time")."""
-    from .aero.kernels import KIND_DAVEML
-    aero = getattr(aircraft.aero, "inner", aircraft.aero)      # under a stall model
-    program = aero.kernel_kind == KIND_DAVEML or aircraft.propulsion.model is not None
-    return "compiled" if program else "python"
+    """The faster engine for one trim of ``aircraft`` here and now (what ``flightdyn trim``
+    runs): :func:`flightdyn.engine.choose` for a trim's evaluations.  ``"python"`` in a
+    process that has not loaded numba, or on a cold kernel cache; ``"compiled"`` where numba
+    is loaded and the equations are cached (a DAVE-ML file's check cases load numba)."""
+    from .engine import choose
+    return choose("auto", ("integrators.outputs_at",), aircraft=aircraft).engine
 
 
 def trim(aircraft, condition: Condition | None = None, *, gravity: float = G0,

@@ -13,6 +13,8 @@ KERNELS = {
                                     "all cores)",
     "fcs_kernel.cl_batch_serial": "the closed-loop batch kernel (Monte Carlo with an FCS on "
                                   "Dask workers)",
+    "kernels.disturbance_history": "the turbulence and gust generator (flight in disturbed "
+                                   "air)",
     "round_earth.rhs": "the round-Earth equations of motion (round-Earth trim)",
     "round_fcs.batch_parallel": "the DAVE-ML control-law batch (law campaigns, all cores)",
     "round_fcs.batch_serial": "the DAVE-ML control-law batch (law campaigns on Dask workers)",
@@ -20,9 +22,13 @@ KERNELS = {
 
 
 def uncached(names=tuple(KERNELS)) -> list[str]:
-    """The entry points among ``names`` that numba has not compiled to its disk cache."""
-    from .._jit import CACHE_DIR
-    return [n for n in names if not any(CACHE_DIR.rglob(f"{n}-*.nbi"))]
+    """The entry points among ``names`` that numba has not compiled to its disk cache
+    (looking creates nothing)."""
+    from .._jit import cache_path
+    where = cache_path()
+    if not where.is_dir():
+        return list(names)
+    return [n for n in names if not any(where.rglob(f"{n}-*.nbi"))]
 
 
 def kernels_cached() -> bool:

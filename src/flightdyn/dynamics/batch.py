@@ -32,12 +32,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._jit import kernel, numba, prange
+from .. import _jit
+from .._jit import bind_prange, kernel
 from ..atmosphere import G0
 from ..disturbances.kernels import air_buffers, air_step
 from . import eom
 from .integrators import STATUS_NAMES, STATUS_OK, rk4_step, step_status  # noqa: F401
 from .state import N_CONTROL, N_STATE, OUTPUT_NAMES, OUTPUT_UNITS
+
+bind_prange(globals())        # numba.prange once numba is loaded (the parallel loop)
 
 N_OUTPUT = len(OUTPUT_NAMES)
 _O = N_STATE + N_CONTROL                      # first derived channel
@@ -345,6 +348,7 @@ def run_over_aircraft(kernel_fn, n: int, args: tuple, parallel: bool) -> None:
     if not parallel:
         kernel_fn(*args)
         return
+    numba = _jit.numba
     previous = numba.get_parallel_chunksize()
     numba.set_parallel_chunksize(max(1, n // (16 * numba.get_num_threads())))
     try:

@@ -33,13 +33,15 @@ from __future__ import annotations
 
 import numpy as np
 
-from .._jit import kernel, njit, prange
+from .._jit import bind_prange, kernel
 from . import eom
 from ..disturbances.kernels import air_buffers, air_step
 from .batch import (O_ALPHA_NB, O_BETA_NB, O_GAMMA, O_GAMMA_AIR, O_GAMMA_I, O_GS, O_TRACK, O_UG,
                     N_OUTPUT, sample_outputs, sample_time)
 from .integrators import STATUS_GIMBAL, STATUS_NONFINITE, STATUS_OK, attitude_status
 from .state import N_CONTROL, N_STATE
+
+bind_prange(globals())        # numba.prange once numba is loaded (the parallel loop)
 
 (OP_AIRFRAME, OP_CHANNEL, OP_COMMAND, OP_SUM, OP_PRODUCT, OP_TABLE, OP_SS, OP_DSS, OP_PID,
  OP_SAT, OP_DEADBAND, OP_RATELIM, OP_SWITCH, OP_DELAY, OP_NOISE, OP_SAMPLE, OP_QUANT,
@@ -621,7 +623,7 @@ def _track(row, tracked, lo, hi, first):
             hi[j] = v
 
 
-@njit(cache=True, nogil=True, parallel=True, error_model="numpy")
+@kernel(nogil=True, parallel=True)
 def cl_batch_parallel(X0, P, F, prog, args, mem0, base, chan, lo, hi, level, dense, gain, dt,
                       n_steps, seeds, n_sig, record_every, record_channels, tracked, records,
                       minimum, maximum, final, status, steps):
@@ -633,7 +635,7 @@ def cl_batch_parallel(X0, P, F, prog, args, mem0, base, chan, lo, hi, level, den
                          tracked, records, minimum, maximum, final, status, steps)
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
+@kernel(nogil=True)
 def cl_batch_serial(X0, P, F, prog, args, mem0, base, chan, lo, hi, level, dense, gain, dt,
                     n_steps, seeds, n_sig, record_every, record_channels, tracked, records,
                     minimum, maximum, final, status, steps):

@@ -50,8 +50,12 @@ def _entry_lines(text: str) -> dict[str, int]:
 
 
 def load_fcs(path: str | Path) -> Fcs:
-    """Read and check an FCS file."""
+    """Read and check an FCS file, or the bundled FCS of that name (``"navion_yaw_damper"``,
+    as the CLI's ``--fcs`` takes it)."""
     path = Path(path)
+    if not path.exists() and not path.suffix:
+        from ..bundled import bundled_fcs
+        path = bundled_fcs().get(str(path), path)
     data, text = read_toml(path, what="FCS file")
     lines = _entry_lines(text)
     root = Section(data, "", file=str(path), lines=lines)

@@ -5,6 +5,7 @@ side-force and thrust data, the Vtdot channel, and linearization about any trim.
 import dataclasses
 import json
 import math
+import re
 
 import numpy as np
 import pytest
@@ -54,6 +55,15 @@ def test_help_names_every_bundled_aircraft(capsys):
         main(["trim", "--help"])
     text = " ".join(capsys.readouterr().out.split())
     assert all(name in text for name in bundled_aircraft())
+
+
+def test_the_cli_page_names_every_bundled_aircraft():
+    """docs/cli.md's FILE paragraph lists the bundled aircraft by hand: every one of them."""
+    from pathlib import Path
+    page = (Path(__file__).parents[1] / "docs" / "cli.md").read_text()
+    para = page[page.index("`FILE` is an aircraft TOML file"):].split("\n\n")[0]
+    listed = set(re.findall(r"`([a-z0-9_]+)`", para))
+    assert set(bundled_aircraft()) <= listed, set(bundled_aircraft()) - listed
 
 
 # -- [aircraft.condition] --------------------------------------------------------------
@@ -137,6 +147,20 @@ def test_thrust_derivative_needs_a_trim_coefficient(tmp_path, capsys):
     path.write_text(text)
     assert main(["validate", str(path)]) == 2
     assert "propulsion.CTx_u" in (err := capsys.readouterr().err) and "'CTx_1'" in err
+    for extra, message in (("CTx_1 = 0.05\nCD_1 = 0.05", "exactly one of 'CTx_1'"),
+                           ("CTx_1 = 0.05\nspeed_exponent = -1.0", "not both")):
+        path.write_text(text.replace("CTx_u = -0.15", f"CTx_u = -0.15\n{extra}"))
+        assert main(["validate", str(path)]) == 2
+        assert message in capsys.readouterr().err
+
+
+def test_ctx_1_and_cd_1_give_the_same_speed_law(tmp_path):
+    """In level flight the trim thrust coefficient CTx_1 is the trim drag coefficient CD_1:
+    either key gives n = 2 + CTx_u / CTx_1."""
+    laws = [_navion_with(tmp_path, "h_eng = 0.0              # slug ft^2/s",
+                         f"h_eng = 0.0\nCTx_u = -0.15\n{key} = 0.05").propulsion
+            for key in ("CTx_1", "CD_1")]
+    assert laws[0] == laws[1] and laws[0].speed_exponent == pytest.approx(-1.0, abs=1e-15)
 
 
 # -- Vtdot -------------------------------------------------------------------------------
@@ -221,7 +245,9 @@ def test_descriptor_forms_in_a_turn_are_refused_with_the_reason(navion, capsys):
     assert [s["name"] for s in out["states"]][:3] == ["u", "v", "w"]
     assert out["reference"]["trim"] == "turn"
     a = np.array(out["matrices"]["A"]["values"])
-    np.testing.assert_allclose(a, fd.linearize(tp, form="jacobian").A, rtol=1e-14, atol=0)
+    expected = fd.linearize(tp, form="jacobian").A      # the command may run interpreted:
+    np.testing.assert_allclose(a, expected, rtol=1e-12,  # the same to rounding
+                               atol=1e-14 * np.max(np.abs(expected)))
 
 
 # -- CSV inputs: increment or absolute, extra columns, replay ------------------------------
@@ -287,7 +313,56 @@ def test_sensor_noise_is_seeded_and_has_the_stated_sigma(navion):
     assert np.corrcoef(other["q"] - clean["q"], noisy["q"] - clean["q"])[0, 1] < 0.1
 
 
+def test_the_cli_noise_flags_add_the_api_noise(navion, tmp_path, capsys):
+    """`simulate --noise q=0.2deg/s,a_z=0.05 --seed 7` is fd.SensorNoise of those sigmas and
+    seed (the command may run interpreted: the same to rounding), and its sidecar says so."""
+    from flightdyn.io.timehistory import read_time_history
+    assert main(["simulate", "navion", "--speed", "176ft/s", "--duration", "5", "--noise",
+                 "q=0.2deg/s,a_z=0.05", "--seed", "7", "-o", str(tmp_path)]) == 0
+    got = read_time_history(tmp_path / "navion.csv")
+    tp = fd.trim(navion, fd.Condition(speed=176 * FT))
+    sigma = {"q": math.radians(0.2), "a_z": 0.05}
+    api = fd.simulate(navion, tp, [], 5.0, noise=fd.SensorNoise(sigma, seed=7))
+    clean = fd.simulate(navion, tp, [], 5.0)
+    for ch in ("q", "a_z", "r"):
+        np.testing.assert_allclose(got[ch], api[ch], rtol=1e-9, atol=1e-12, err_msg=ch)
+    assert np.std(got["q"] - clean["q"]) > 0.5 * sigma["q"]        # the noise is there
+    meta = json.loads((tmp_path / "navion.json").read_text())["metadata"]["noise"]
+    assert meta["seed"] == 7 and meta["sigma"] == pytest.approx(sigma, rel=1e-15)
+
+
 # -- plots -------------------------------------------------------------------------------
+def test_the_default_figure_shows_n_z_degrees_and_the_nose_boom_apart(navion):
+    """The default panels: n_z (not a raw a_z near -9.8), angles in degrees, no "1" for a
+    unit-less channel, alpha at the nose boom dashed and labelled beside alpha; feet and
+    knots when asked."""
+    import matplotlib.pyplot as plt
+    from flightdyn.io.plots import time_history_figure
+    tp = fd.trim(navion, fd.Condition(speed=176 * FT))
+    sig = fd.parse_signal("doublet:de:amp=2deg,start=0.2,width=0.3")
+    res = fd.simulate(navion, tp, [sig], 1.0)
+    fig = time_history_figure(res, inputs=[sig])
+    axes = {ax.get_ylabel(): ax for ax in fig.axes}
+    assert "n_z [g]" in axes and "a_z" not in " ".join(axes)
+    assert "alpha, alpha_nb, beta [deg]" in axes and "dT" in axes
+    assert not any("[1" in label or ", 1]" in label for label in axes)
+    lines = {ln.get_label(): ln for ln in axes["alpha, alpha_nb, beta [deg]"].get_lines()}
+    assert lines["alpha at the nose boom"].get_linestyle() == "--"
+    assert lines["alpha"].get_linestyle() == "-"
+    np.testing.assert_allclose(lines["alpha"].get_ydata(), np.degrees(res["alpha"]))
+    nz = axes["n_z [g]"].get_lines()[0].get_ydata()
+    np.testing.assert_array_equal(nz, res["n_z"])
+    assert nz[0] == pytest.approx(1.0, abs=1e-3)                  # 1 g at the trim
+    assert "doublet de 2 deg at 0.2 s" in fig._suptitle.get_text()
+    plt.close(fig)
+    fig = time_history_figure(res, (("h",), ("Vt",)), units=("ft", "kt"))
+    (h,), (vt,) = (ax.get_lines() for ax in fig.axes)
+    assert [ax.get_ylabel() for ax in fig.axes] == ["h [ft]", "Vt [kt]"]
+    np.testing.assert_allclose(vt.get_ydata(), res["Vt"] * 3600 / 1852)
+    np.testing.assert_allclose(h.get_ydata(), res["h"] / FT)
+    plt.close(fig)
+
+
 def test_plot_title_units_and_panels(navion):
     from flightdyn.io.plots import display, parse_panels, title_of
     tp = fd.trim(navion, fd.Condition(speed=176 * FT, bank=math.radians(20)))

@@ -36,6 +36,7 @@ _LAZY = {
     "EarthModel": "earth", "GeodeticStart": "simulate_round", "Scenario": "scenario",
     "load_scenario": "scenario", "run": "scenario",
     "Fcs": "fcs", "load_fcs": "fcs",
+    "interpreted": "_jit",        # run the kernels as Python (docs/api.md)
 }
 
 
@@ -80,6 +81,7 @@ __all__ = ["Adaptive", "Aircraft", "Condition", "Disturbances", "FlightdynError"
            "RK4", "SensorNoise", "SimulationError", "Step", "Sweep", "TimeHistory",
            "TimeSeries", "TrimError", "TrimPoint", "design_multisines", "load_aircraft",
            "load_disturbances", "parse_signal", "simulate", "trim", "validate_file",
+           "interpreted",
            # linear models (flightdyn.linear)
            "Derivatives", "LinearModel", "decoupled", "dimensional_derivatives", "linearize",
            "load_linear_model", "modes",

@@ -473,7 +473,7 @@ def _flight_evaluations(n_steps, save_every=1, adaptive=False, fcs=None) -> floa
     six evaluations per output step), half as much again with an FCS in the loop (its
     evaluation is about half the airframe's, interpreted) and a trim."""
     per_step = 6.0 if adaptive else 4.0
-    n = n_steps * per_step + n_steps / save_every
+    n = n_steps * per_step + n_steps / max(1, save_every)   # (simulate checks save_every)
     return n * (1.5 if fcs is not None else 1.0) + POINT_EVALUATIONS
 
 

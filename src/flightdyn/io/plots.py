@@ -102,6 +102,17 @@ def plot_time_history(result, path: str | Path, panels=DEFAULT_PANELS, title: st
                       *, inputs=(), units: tuple[str, ...] = DEFAULT_DISPLAY):
     """One PNG, one panel per channel group, in display ``units``; the title names the
     flight condition and ``inputs`` unless ``title`` is given."""
+    fig = time_history_figure(result, panels, title, inputs=inputs, units=units)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format="png", dpi=90)
+    plt.close(fig)
+    return Path(path)
+
+
+def time_history_figure(result, panels=DEFAULT_PANELS, title: str | None = None, *,
+                        inputs=(), units: tuple[str, ...] = DEFAULT_DISPLAY):
+    """The figure :func:`plot_time_history` writes (the panels whose channels the result
+    has; nose-boom angles dashed beside the CG ones; a unit-less channel without a unit)."""
     conv = display(units)
     panels = [g for g in panels if all(n in result.names for n in g)]
     fig, axes = plt.subplots(len(panels), 1, figsize=(9, 2.0 * len(panels) + 0.6),
@@ -121,7 +132,4 @@ def plot_time_history(result, path: str | Path, panels=DEFAULT_PANELS, title: st
     axes[-1, 0].set_xlabel("time [s]")
     fig.suptitle(title or title_of(result, inputs), fontsize=9)
     fig.tight_layout()
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, format="png", dpi=90)
-    plt.close(fig)
-    return Path(path)
+    return fig

@@ -55,8 +55,10 @@ def _check_trim(tp, *, sideslip_allowed: bool = True):
                          "straight flight, wings-level with zero body rates (docs/equations.md "
                          "section 3): their gravity and rigid-body terms assume it. This trim "
                          f"turns (bank {math.degrees(x[6]):.4g} deg, p, q, r = {x[3]:.3g}, "
-                         f"{x[4]:.3g}, {x[5]:.3g} rad/s): use the jacobian form (--form "
-                         "jacobian; linearize(tp, form=\"jacobian\")), exact about any trim")
+                         f"{x[4]:.3g}, {x[5]:.3g} rad/s): use the jacobian form, exact about "
+                         "any trim (flightdyn linearize ... --form jacobian; "
+                         "linearize(tp, form=\"jacobian\"), whose eigenvalues() are the modes "
+                         "about the turn)")
     if not sideslip_allowed and abs(tp.beta) > 1e-9:
         raise InputError("the closed forms of docs/equations.md section 7 assume a trim "
                          f"without sideslip, this one has beta = {math.degrees(tp.beta):.4g} deg: use the exact "

@@ -57,6 +57,34 @@ def test_help_names_every_bundled_aircraft(capsys):
     assert all(name in text for name in bundled_aircraft())
 
 
+def test_every_key_the_loader_takes_is_documented(monkeypatch):
+    """Each key the loader accepts in [aircraft], [aircraft.condition], [mass], [geometry],
+    [propulsion], [controls] and [sensors] of the bundled files (recorded as the loader
+    checks for unknown keys) is named in docs/aircraft-format.md or, for DAVE-ML sources,
+    docs/daveml.md: alpha_ref, reference_speed, CTx_u, ... included."""
+    from pathlib import Path
+    from flightdyn.aircraft import schema
+    accepted = {}
+    check = schema.Section.check_unknown
+
+    def record(section, valid):
+        accepted.setdefault(section.name, set()).update(valid)
+        return check(section, valid)
+    monkeypatch.setattr(schema.Section, "check_unknown", record)
+    for path in bundled_aircraft().values():
+        fd.load_aircraft(path)
+    docs = Path(__file__).parents[1] / "docs"
+    text = (docs / "aircraft-format.md").read_text() + (docs / "daveml.md").read_text()
+    named = set(re.findall(r"`\[?([A-Za-z_0-9.]+)\]?`", text))
+    named |= {n.split(".")[-1] for n in re.findall(r"\[([a-z_.]+)\]", text)}
+    named |= set(re.findall(r"`\[[a-z_.]+\] ([A-Za-z_0-9]+) =", text))   # `[mass] daveml = ...`
+    sections = ("aircraft", "aircraft.condition", "mass", "geometry", "propulsion",
+                "controls", "sensors")
+    assert set(sections) <= set(accepted)
+    missing = {s: sorted(accepted[s] - named) for s in sections if accepted[s] - named}
+    assert not missing, missing
+
+
 def test_the_cli_page_names_every_bundled_aircraft():
     """docs/cli.md's FILE paragraph lists the bundled aircraft by hand: every one of them."""
     from pathlib import Path

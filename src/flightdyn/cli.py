@@ -223,9 +223,9 @@ def _add_linear_parsers(sub):
     p.add_argument("--form", default="descriptor",
                    choices=("descriptor", "explicit", "small-angle", "nonlinear-angles",
                             "jacobian"),
-                   help="section 4 descriptor (default), its explicit form, section 6 "
-                        "small-angle, section 5 without small angles (all about straight "
-                        "flight), or jacobian: the exact Jacobian of the nonlinear model "
+                   help="the descriptor of docs/equations.md section 4 (default), its "
+                        "explicit form, section 6 small-angle, section 5 without small angles "
+                        "(all about straight flight), or jacobian (section 9): the exact Jacobian of the nonlinear model "
                         "about any trim, turns included (12 body-axis states)")
     p.add_argument("--route", choices=("analytic", "exact"), default=None,
                    help="derivatives from the closed forms (stability-derivative models) or "
@@ -254,7 +254,8 @@ def _add_linear_parsers(sub):
     p.add_argument("--json", action="store_true", help="machine-readable output")
     cli_fcs.add_fcs_flag(p, dt=True)
 
-    p = sub.add_parser("compare", help="nonlinear vs. section 5 vs. section 6 responses")
+    p = sub.add_parser("compare", help="nonlinear vs. the section 5 and section 6 formulations "
+                                            "(docs/equations.md): responses")
     _add_aircraft(p)
     _add_trim_flags(p)
     add_disturbances_flag(p)
@@ -585,8 +586,9 @@ def cmd_linearize(args):
                                               or bool(args.disturbances)))
     if args.explicit and not args.fcs:
         if args.form == "nonlinear-angles":
-            raise InputError("--explicit: the section 5 model is nonlinear; it has no "
-                             "explicit linear form (use --form small-angle)")
+            raise InputError("--explicit: the section 5 model (docs/equations.md) is "
+                             "nonlinear; it has no explicit linear form (use --form "
+                             "small-angle)")
         model = model.explicit()
     if args.format == "mat":
         if not args.output:

@@ -286,8 +286,9 @@ class Derivatives:
         base = self.to_axes("stability").lumped()
         ref = base.reference
         if abs(ref.v0) > 1e-9 * ref.vt:
-            raise InputError("the section 5 and 6 formulations assume a trim without sideslip "
-                             f"(V0 = 0 in stability axes), got V0 = {ref.v0:.6g} m/s")
+            raise InputError("the section 5 and 6 formulations (docs/equations.md) assume a "
+                             "trim without sideslip (V0 = 0 in stability axes), got V0 = "
+                             f"{ref.v0:.6g} m/s")
         g = angle_gradient(ref, ref.rotation_to("body").T @ np.asarray(point_b, float))
         v = base.values.copy()
         v[:, ANGLES] = np.column_stack([ref.u0 * v[:, 2], ref.vt * v[:, 1]])

@@ -152,3 +152,9 @@ def test_campaign_runs_check_the_table_range_as_simulate_does(navion, tmp_path, 
     assert t["aero_out_of_range"] == [True] * 4
     assert all("altitude" in m and "above the table's 2 m" in m for m in t["message"])
     assert t["status"] == (["out_of_range"] * 4 if policy == "error" else ["ok"] * 4)
+    # flown closed loop (the yaw damper), the campaign checks the table alike
+    spec = parse_campaign(tomllib.loads(CLIMB), ac, fcs=fd.load_fcs("navion_yaw_damper"))
+    res = run_campaign(Campaign.create(ac, spec, seed=1), 2, tmp_path / "fcs", plots=False)
+    t = pq.read_table(res.summary).to_pydict()
+    assert t["aero_out_of_range"] == [True] * 2
+    assert t["status"] == (["out_of_range"] * 2 if policy == "error" else ["ok"] * 2)

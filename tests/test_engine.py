@@ -188,3 +188,29 @@ def test_a_bad_engine_is_a_user_error(monkeypatch, capsys):
     with pytest.raises(SystemExit) as info:
         main(["trim", "navion", "--engine", "fast"])
     assert info.value.code == 2
+
+
+NOTICES = """
+from flightdyn import cli
+kernels = ("integrators.outputs_at", "integrators.rk4_run")
+cli._announce_compile(*kernels, evaluations=10**9)          # a long job: compiled
+cli._announce_compile(*kernels, evaluations=10**4)          # 2.1 s of work: interpreted
+cli._announce_compile(*kernels, evaluations=10**3)          # too short to mention
+"""
+
+
+def test_the_terminal_says_what_it_compiles_or_why_it_interprets(tmp_path):
+    """On an empty cache the CLI names the entry points it is about to compile, or says
+    that it runs interpreted and why (jobs of a second or more); choosing makes no cache."""
+    cache = tmp_path / "cache"
+    p = subprocess.run([sys.executable, "-c", NOTICES], capture_output=True, text=True,
+                       timeout=120, env={**os.environ, "FLIGHTDYN_CACHE_DIR": str(cache)})
+    assert p.returncode == 0, p.stderr
+    first, second = p.stderr.splitlines()
+    assert first.startswith(f"flightdyn: compiling, first run only (cached in {cache}):")
+    assert ("the equations of motion (trim, linearization, the outputs of simulate) "
+            "(integrators.outputs_at); the RK4 loop (simulate) (integrators.rk4_run)") in first
+    assert second == ("flightdyn: running the kernels interpreted, about 2.1 s for this job "
+                      "(compiling the 2 entry points it needs would take a minute or more, "
+                      "once; --engine compiled compiles and caches them)")
+    assert not cache.exists()

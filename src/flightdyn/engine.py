@@ -69,10 +69,10 @@ class Choice:
             return (f"running the kernels interpreted, about {self.python_s:.2g} s for this "
                     "job (less than loading numba and the compiled kernels)")
         if self.uncached:
-            from ._jit import CACHE_DIR
+            from ._jit import cache_path
             from .dynamics import KERNELS
             todo = "; ".join(f"{KERNELS.get(n, n)} ({n})" for n in self.uncached)
-            return (f"compiling, first run only (cached in {CACHE_DIR.parent}): {todo}; tens "
+            return (f"compiling, first run only (cached in {cache_path().parent}): {todo}; tens "
                     "of seconds each (docs/performance.md) ...")
         return ""
 

@@ -399,6 +399,8 @@ def test_plot_title_units_and_panels(navion):
     title = title_of(res, [sig])
     assert "Navion: turn trim, Vt 53.64 m/s (104.3 kt), h 0 m, bank 20 deg" in title
     assert "inputs: doublet de 2 deg at 1 s" in title
+    assert "turn trim, Vt 176 ft/s (104.3 kt), h 0 ft, bank 20 deg" in title_of(
+        res, [sig], ("ft", "ft/s"))
     assert display(("ft", "kt", "rad"))["m"] == ("ft", pytest.approx(1 / FT))
     assert display(("kt",))["m/s"][1] == pytest.approx(3600 / 1852)
     assert display()["rad/s"] == ("deg/s", pytest.approx(180 / math.pi))

@@ -64,14 +64,18 @@ def display(units: tuple[str, ...] = DEFAULT_DISPLAY) -> dict[str, tuple[str, fl
     return out
 
 
-def title_of(result, inputs=()) -> str:
-    """Aircraft, flight condition and inputs, for a figure title."""
+def title_of(result, inputs=(), units: tuple[str, ...] = DEFAULT_DISPLAY) -> str:
+    """Aircraft, flight condition and inputs, for a figure title (speed and altitude in the
+    display ``units``, the speed in knots too)."""
     meta = result.metadata
     head = meta.get("aircraft", "")
     cond = meta.get("condition")
     if cond:
-        text = (f"{cond['kind']} trim, Vt {cond['speed']:.4g} m/s ({cond['speed'] / KT:.4g} kt),"
-                f" h {cond['altitude']:.5g} m")
+        conv = display(units)
+        (vu, vf), (hu, hf) = conv.get("m/s", ("m/s", 1.0)), conv.get("m", ("m", 1.0))
+        knots = "" if vu == "kt" else f" ({cond['speed'] / KT:.4g} kt)"
+        text = (f"{cond['kind']} trim, Vt {cond['speed'] * vf:.4g} {vu}{knots},"
+                f" h {cond['altitude'] * hf:.5g} {hu}")
         for key, unit in (("gamma", "deg"), ("bank", "deg")):
             if cond.get(key) is not None:
                 text += f", {key} {math.degrees(cond[key]):.3g} {unit}"
@@ -130,6 +134,6 @@ def time_history_figure(result, panels=DEFAULT_PANELS, title: str | None = None,
         ax.legend(loc="upper right", fontsize=8)
         ax.grid(True, alpha=0.3)
     axes[-1, 0].set_xlabel("time [s]")
-    fig.suptitle(title or title_of(result, inputs), fontsize=9)
+    fig.suptitle(title or title_of(result, inputs, units), fontsize=9)
     fig.tight_layout()
     return fig

@@ -193,9 +193,9 @@ def test_a_bad_engine_is_a_user_error(monkeypatch, capsys):
 NOTICES = """
 from flightdyn import cli
 kernels = ("integrators.outputs_at", "integrators.rk4_run")
-cli._announce_compile(*kernels, evaluations=10**9)          # a long job: compiled
-cli._announce_compile(*kernels, evaluations=10**4)          # 2.1 s of work: interpreted
-cli._announce_compile(*kernels, evaluations=10**3)          # too short to mention
+cli._choose_engine(*kernels, evaluations=10**9)          # a long job: compiled
+cli._choose_engine(*kernels, evaluations=10**4)          # 2.1 s of work: interpreted
+cli._choose_engine(*kernels, evaluations=10**3)          # too short to mention
 """
 
 

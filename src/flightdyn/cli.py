@@ -225,8 +225,9 @@ def _add_linear_parsers(sub):
                             "jacobian"),
                    help="the descriptor of docs/equations.md section 4 (default), its "
                         "explicit form, section 6 small-angle, section 5 without small angles "
-                        "(all about straight flight), or jacobian (section 9): the exact Jacobian of the nonlinear model "
-                        "about any trim, turns included (12 body-axis states)")
+                        "(all about straight flight), or jacobian (section 9): the exact "
+                        "Jacobian of the nonlinear model about any trim, turns included (12 "
+                        "body-axis states)")
     p.add_argument("--route", choices=("analytic", "exact"), default=None,
                    help="derivatives from the closed forms (stability-derivative models) or "
                         "exact linearization of the nonlinear model (default)")
@@ -301,7 +302,7 @@ SIMULATE_KERNELS = ("integrators.outputs_at", "integrators.rk4_run")
 _COMMAND = {"engine": "auto", "scope": None}
 
 
-def _announce_compile(*names, evaluations=POINT_EVALUATIONS, aircraft=None, engine=None):
+def _choose_engine(*names, evaluations=POINT_EVALUATIONS, aircraft=None, engine=None):
     """Choose the engine for a job calling the compiled entry points ``names`` (default:
     the equations) for about ``evaluations`` evaluations of ``aircraft``'s equations
     (flightdyn.engine), say what will be compiled or why it runs interpreted, and run the
@@ -346,7 +347,7 @@ def cmd_validate(args):
 def cmd_trim(args):
     from .trim import trim
     ac = _load(args.aircraft)
-    _announce_compile(aircraft=ac)
+    _choose_engine(aircraft=ac)
     tp = trim(ac, _condition(args, ac), disturbances=disturbances_of(args))
     if tp.details.get("aero_out_of_range"):
         print("flightdyn: warning: the trim lies outside the aerodynamic table; its "
@@ -440,7 +441,7 @@ def cmd_simulate(args):
     integrator = Adaptive(output_dt=args.dt) if args.adaptive else RK4(dt=args.dt)
     out = output_directory(args.output, create=False)     # created when the run is done
     n_steps = args.duration / args.dt
-    _announce_compile(*SIMULATE_KERNELS, *(("fcs_kernel.cl_run",) if fcs is not None else ()),
+    _choose_engine(*SIMULATE_KERNELS, *(("fcs_kernel.cl_run",) if fcs is not None else ()),
                       *(("kernels.disturbance_history",) if args.disturbances else ()),
                       evaluations=_flight_evaluations(n_steps, args.save_every,
                                                       adaptive=args.adaptive, fcs=fcs),
@@ -503,7 +504,7 @@ def cmd_demo(args):
     # (30 s each), each at 100 steps/s; the trim, modes and margins are point work
     flights = (_flight_evaluations(3000) + _flight_evaluations(1000)
                + _flight_evaluations(3000) + _flight_evaluations(3000, fcs=True))
-    _announce_compile(*SIMULATE_KERNELS, "fcs_kernel.cl_run",
+    _choose_engine(*SIMULATE_KERNELS, "fcs_kernel.cl_run",
                       "kernels.disturbance_history", evaluations=flights, aircraft=ac)
     out = Path(args.output)
     tp = trim(ac, Condition(speed=176 * FT, altitude=0.0))
@@ -537,14 +538,14 @@ def cmd_demo(args):
 def _load_for_a_trim(path):
     """The aircraft, with the engine chosen for a trim and a linearization of it."""
     ac = _load(path)
-    _announce_compile(aircraft=ac)
+    _choose_engine(aircraft=ac)
     return ac
 
 
 def _trim_point(args):
     from .trim import trim
     ac = _load(args.aircraft)
-    _announce_compile(aircraft=ac)
+    _choose_engine(aircraft=ac)
     return trim(ac, _condition(args, ac), disturbances=disturbances_of(args))
 
 
@@ -565,7 +566,7 @@ def _linear_source(args):
         return load_linear_model(path)
     from .trim import trim
     ac = _load(args.aircraft)
-    _announce_compile(aircraft=ac)
+    _choose_engine(aircraft=ac)
     return dimensional_derivatives(trim(ac, _condition(args, ac),
                                         disturbances=disturbances_of(args)),
                                    route=args.route or "exact")
@@ -576,7 +577,7 @@ def cmd_linearize(args):
     from .linear import csv_text, linearize, mat_dict, to_dict
     extra = {}
     if args.fcs:
-        model, extra = cli_fcs.linearize_fcs(args, _load, _condition, _announce_compile)
+        model, extra = cli_fcs.linearize_fcs(args, _load, _condition, _choose_engine)
     elif args.form == "jacobian":
         model = linearize(_trim_point(args), form="jacobian")
     else:
@@ -620,7 +621,7 @@ def _fmt(value, spec=".5g"):
 
 def cmd_modes(args):
     if args.fcs:
-        return cli_fcs.cmd_modes_fcs(args, _load, _condition, _announce_compile, _fmt)
+        return cli_fcs.cmd_modes_fcs(args, _load, _condition, _choose_engine, _fmt)
     from .linear import modes
     d = _linear_source(args)
     found = modes(d)
@@ -652,7 +653,7 @@ def cmd_compare(args):
     from .trim import trim
     ac = _load(args.aircraft)
     inputs = [parse_signal(s) for s in args.input]
-    _announce_compile(*SIMULATE_KERNELS, evaluations=_flight_evaluations(args.duration / args.dt),
+    _choose_engine(*SIMULATE_KERNELS, evaluations=_flight_evaluations(args.duration / args.dt),
                       aircraft=ac)
     air = disturbances_of(args)         # the steady part: the linear models have no gusts
     tp = trim(ac, _condition(args), disturbances=air.steady() if air else None)
@@ -749,7 +750,7 @@ def cmd_montecarlo(args):
     ac = _load(args.aircraft)
     spec = load_campaign(args.dispersions, ac, disturbances=disturbances_of(args),
                          fcs=cli_fcs.load_fcs_arg(args.fcs) if args.fcs else None)
-    _announce_compile(*_campaign_kernels(spec, distributed=bool(args.scheduler or args.workers)),
+    _choose_engine(*_campaign_kernels(spec, distributed=bool(args.scheduler or args.workers)),
                       engine="compiled")
     campaign = Campaign.create(ac, spec, seed=args.seed)
     common = dict(chunk_size=args.chunk_size, progress=_campaign_progress(),
@@ -806,7 +807,7 @@ def cmd_avl_derivatives(args):
         condition, mach = None, args.mach
         if args.speed is not None:
             from .trim import trim
-            _announce_compile(aircraft=ac)
+            _choose_engine(aircraft=ac)
             tp = trim(ac, _condition(args))
             alpha, beta, controls = tp.alpha, tp.beta, tp.controls[:3]
             if mach is None and model.mach == "flight":
@@ -888,7 +889,7 @@ COMMANDS = {"validate": cmd_validate, "trim": cmd_trim, "simulate": cmd_simulate
             "avl-derivatives": cmd_avl_derivatives, "tabulate": cmd_tabulate,
             **cli_aircraft.COMMANDS,
             "rms": lambda args: cmd_rms(args, _load_for_a_trim, _condition),
-            "margins": lambda a: cli_fcs.cmd_margins(a, _load, _condition, _announce_compile)}
+            "margins": lambda a: cli_fcs.cmd_margins(a, _load, _condition, _choose_engine)}
 
 
 def main(argv=None) -> int:

@@ -64,14 +64,18 @@ def display(units: tuple[str, ...] = DEFAULT_DISPLAY) -> dict[str, tuple[str, fl
     return out
 
 
-def title_of(result, inputs=()) -> str:
-    """Aircraft, flight condition and inputs, for a figure title."""
+def title_of(result, inputs=(), units: tuple[str, ...] = DEFAULT_DISPLAY) -> str:
+    """Aircraft, flight condition and inputs, for a figure title (speed and altitude in the
+    display ``units``, the speed in knots too)."""
     meta = result.metadata
     head = meta.get("aircraft", "")
     cond = meta.get("condition")
     if cond:
-        text = (f"{cond['kind']} trim, Vt {cond['speed']:.4g} m/s ({cond['speed'] / KT:.4g} kt),"
-                f" h {cond['altitude']:.5g} m")
+        conv = display(units)
+        (vu, vf), (hu, hf) = conv.get("m/s", ("m/s", 1.0)), conv.get("m", ("m", 1.0))
+        knots = "" if vu == "kt" else f" ({cond['speed'] / KT:.4g} kt)"
+        text = (f"{cond['kind']} trim, Vt {cond['speed'] * vf:.4g} {vu}{knots},"
+                f" h {cond['altitude'] * hf:.5g} {hu}")
         for key, unit in (("gamma", "deg"), ("bank", "deg")):
             if cond.get(key) is not None:
                 text += f", {key} {math.degrees(cond[key]):.3g} {unit}"
@@ -102,6 +106,17 @@ def plot_time_history(result, path: str | Path, panels=DEFAULT_PANELS, title: st
                       *, inputs=(), units: tuple[str, ...] = DEFAULT_DISPLAY):
     """One PNG, one panel per channel group, in display ``units``; the title names the
     flight condition and ``inputs`` unless ``title`` is given."""
+    fig = time_history_figure(result, panels, title, inputs=inputs, units=units)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format="png", dpi=90)
+    plt.close(fig)
+    return Path(path)
+
+
+def time_history_figure(result, panels=DEFAULT_PANELS, title: str | None = None, *,
+                        inputs=(), units: tuple[str, ...] = DEFAULT_DISPLAY):
+    """The figure :func:`plot_time_history` writes (the panels whose channels the result
+    has; nose-boom angles dashed beside the CG ones; a unit-less channel without a unit)."""
     conv = display(units)
     panels = [g for g in panels if all(n in result.names for n in g)]
     fig, axes = plt.subplots(len(panels), 1, figsize=(9, 2.0 * len(panels) + 0.6),
@@ -119,9 +134,6 @@ def plot_time_history(result, path: str | Path, panels=DEFAULT_PANELS, title: st
         ax.legend(loc="upper right", fontsize=8)
         ax.grid(True, alpha=0.3)
     axes[-1, 0].set_xlabel("time [s]")
-    fig.suptitle(title or title_of(result, inputs), fontsize=9)
+    fig.suptitle(title or title_of(result, inputs, units), fontsize=9)
     fig.tight_layout()
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, format="png", dpi=90)
-    plt.close(fig)
-    return Path(path)
+    return fig

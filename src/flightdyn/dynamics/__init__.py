@@ -23,15 +23,9 @@ KERNELS = {
 
 def uncached(names=tuple(KERNELS)) -> list[str]:
     """The entry points among ``names`` that numba has not compiled to its disk cache
-    (looking creates nothing)."""
+    (looking creates nothing; one pass over the cache's index files)."""
     from .._jit import cache_path
     where = cache_path()
-    if not where.is_dir():
-        return list(names)
-    return [n for n in names if not any(where.rglob(f"{n}-*.nbi"))]
-
-
-def kernels_cached() -> bool:
-    """Whether numba has compiled the flight kernels to its disk cache already."""
-    from .._jit import CACHE_ENABLED
-    return CACHE_ENABLED and not uncached(("integrators.outputs_at", "integrators.rk4_run"))
+    indexed = ({p.name.rsplit("-", 1)[0] for p in where.rglob("*.nbi")} if where.is_dir()
+               else set())
+    return [n for n in names if n not in indexed]

@@ -61,6 +61,7 @@ def test_case02_altitude_pins_sim04():
 # points away from SIM 04 (docs/verification.md,
 # "Why the F-16 cases sit at the edge of the band").  Measured factors on the bundled
 # rows: 1.021, 1.010, 1.024, 1.008; each is held to its own.
+SIM05_OWN = {"airDensity_slug_ft3", "speedOfSound_ft_s", "aero_bodyMoment_ftlbf_M"}
 CASE11_OUTSIDE = {"eulerAngle_deg_Pitch": 1.025, "dynamicPressure_lbf_ft2": 1.015,
                   "aero_bodyForce_lbf_X": 1.03, "bodyAngularRateWrtEi_deg_s_Roll": 1.01}
 
@@ -88,6 +89,24 @@ def test_case11_f16_trim_check_within_the_nasa_spread():
            for q in cmp_.quantities if q.tested and
            q.spread_with_flightdyn > CASE11_OUTSIDE.get(q.column, 1.0) * (q.spread + q.floor)]
     assert not bad, "; ".join(bad)
+    # The gap is SIM 04's: it starts 2.6e-5 faster (565.700 ft/s true airspeed; the case's
+    # is 400 sqrt(2) = 565.685) with its inertial pitch rate 7.85e-6 deg/s off the exact
+    # kinematics that flightdyn and SIM 05 share to 1e-8.  flightdyn flies SIM 05's
+    # trajectory to a tenth of the gap over the 180 s, on every quantity but SIM 05's air
+    # (density, speed of sound) and the trimmed pitching moment, which is a residual of the
+    # trims (+0.0003 ft lbf flightdyn, -0.0019 SIM 05, 1e-10 SIM 04).
+    assert np.hypot(sim04["feVelocity_ft_s_X"][0], sim04["feVelocity_ft_s_Y"][0]) == \
+        pytest.approx(565.700, abs=1e-6)
+    near, checked = [], 0
+    for q in cmp_.quantities:
+        if not q.tested or q.column in SIM05_OWN or set(q.sims) - {q.outlier} != {"04", "05"}:
+            continue
+        checked += 1
+        sims, values, ours = cmp_.series[q.column]
+        off = float(np.max(np.abs(ours - values[sims.index("05")])))
+        if off > 0.1 * q.spread + q.floor:
+            near.append(f"{q.column}: {off:.3g} from SIM 05, gap {q.spread:.3g}")
+    assert checked == 22 and not near, "; ".join(near)
 
 
 def test_every_case_has_a_scenario_file():

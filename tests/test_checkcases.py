@@ -127,18 +127,17 @@ def test_comparison_catches_a_wrong_model():
 
 # Case 13p1 (the F-16 autopilot's +100 ft altitude step) has three sims; leaving out the
 # most deviant one leaves two, so a quantity's spread is the gap between them.  flightdyn
-# follows SIM 05 closely (v_n, v_e to 0.003 ft/s, altitude to 0.11 ft) and is within the
-# spread on every other quantity; on these it widens the spread of the bundled data
-# (0.5 s rows) by the factor given (measured: 1.993, 1.128, 1.041, 1.006, 1.006, 1.010,
-# 1.122, 1.0007, 1.130), all in the climb transient right after the step (t = 5.5 s) but
-# the roll angle (6 s) and the rolling moment (0.5 s).  The longitudinal ones are the
-# timing of the law at its limits: flightdyn runs it at every RK4 stage, and a 5 ms
-# sample-and-hold brings v_d inside; the lateral ones are not explained (docs/
-# verification.md, "Why the F-16 cases sit at the edge of the band").
-CASE13P1_OUTSIDE = {"feVelocity_ft_s_Z": 2.0, "eulerAngle_deg_Roll": 1.14,
-                    "eulerAngle_deg_Yaw": 1.05, "bodyAngularRateWrtEi_deg_s_Yaw": 1.01,
-                    "trueAirspeed_nmi_h": 1.01, "mach": 1.015, "aero_bodyForce_lbf_Y": 1.13,
-                    "aero_bodyMoment_ftlbf_L": 1.001, "aero_bodyMoment_ftlbf_N": 1.14}
+# follows SIM 05 closely (v_n, v_e to 0.003 ft/s, altitude to 0.11 ft, the steady turn of
+# the course hold after 12 s to the printed digits) and is within the spread on every
+# other quantity; on these it widens the spread of the bundled data (0.5 s rows) by the
+# factor given (measured: 1.993, 1.002, 1.006, 1.010, 1.103, 1.130), all in the climb
+# transient right after the step (t = 5.5 s).  The longitudinal ones are the timing of
+# the law at its limits: flightdyn runs it at every RK4 stage, and a 5 ms sample-and-hold
+# brings v_d inside; the lateral ones follow them (docs/verification.md, "Why the F-16
+# cases sit at the edge of the band").
+CASE13P1_OUTSIDE = {"feVelocity_ft_s_Z": 2.0, "bodyAngularRateWrtEi_deg_s_Yaw": 1.005,
+                    "trueAirspeed_nmi_h": 1.01, "mach": 1.015, "aero_bodyForce_lbf_Y": 1.11,
+                    "aero_bodyMoment_ftlbf_N": 1.14}
 
 
 @pytest.mark.skipif("f16" not in bundled_aircraft(), reason="needs the bundled DAVE-ML F-16")
@@ -165,6 +164,17 @@ def test_case13p1_f16_autopilot_within_the_nasa_spread():
     keep = sim05["time"] <= 20.0 + 1e-6
     ours = np.interp(sim05["time"][keep], res.time, res["h"] / FT)
     assert np.max(np.abs(ours - sim05["altitudeMsl_ft"][keep])) < 0.15
+    # The course hold's steady turn after the transient (12-20 s): the law reads the body
+    # rates relative to the Earth, as NASA's sims fed it.  flightdyn's side force is then
+    # SIM 05's to 5.0e-5 lbf and its bank to 1.8e-5 deg (SIM 04: 3.0e-3 lbf, 5.3e-5 deg
+    # away); with the rates relative to the local NED frame they were 0.040 lbf and
+    # 1.1e-4 deg off, with inertial rates 0.12 lbf and 3.4e-4 deg at 20 s.
+    late = keep & (sim05["time"] >= 12.0)
+    for ch, col, tol in (("Y_aero", "aero_bodyForce_lbf_Y", 2e-4 * LBF),
+                         ("phi", "eulerAngle_deg_Roll", np.radians(3e-5))):
+        ours = np.interp(sim05["time"][late], res.time, res[ch])
+        nasa = sim05[col][late] * (LBF if ch == "Y_aero" else np.radians(1.0))
+        assert np.max(np.abs(ours - nasa)) < tol, ch
 
 
 def test_case13p4_side_step_moves_onto_the_offset_course_line():

@@ -54,6 +54,9 @@ LAW_CHANNELS = (
     ("p", "rad/s", "body roll rate relative to inertial space"),
     ("q", "rad/s", "body pitch rate relative to inertial space"),
     ("r", "rad/s", "body yaw rate relative to inertial space"),
+    ("p_e", "rad/s", "body roll rate relative to the Earth"),
+    ("q_e", "rad/s", "body pitch rate relative to the Earth"),
+    ("r_e", "rad/s", "body yaw rate relative to the Earth"),
     ("v_n", "m/s", "velocity relative to the Earth, north"),
     ("v_e", "m/s", "velocity relative to the Earth, east"),
     ("v_d", "m/s", "velocity relative to the Earth, down"),
@@ -66,8 +69,8 @@ LAW_CHANNELS = (
 LAW_CHANNEL_NAMES = tuple(n for n, _, _ in LAW_CHANNELS)
 N_LAW_CHANNELS = len(LAW_CHANNELS)
 (LC_H, LC_VT, LC_VEQ, LC_ALPHA, LC_BETA, LC_PHI, LC_THETA, LC_PSI, LC_P_NED, LC_Q_NED,
- LC_R_NED, LC_P, LC_Q, LC_R, LC_VN, LC_VE, LC_VD, LC_MACH, LC_QBAR, LC_RHO,
- LC_XTRACK_RATE, LC_LAT, LC_LON) = range(N_LAW_CHANNELS)
+ LC_R_NED, LC_P, LC_Q, LC_R, LC_P_E, LC_Q_E, LC_R_E, LC_VN, LC_VE, LC_VD, LC_MACH, LC_QBAR,
+ LC_RHO, LC_XTRACK_RATE, LC_LAT, LC_LON) = range(N_LAW_CHANNELS)
 SOURCE_CHANNEL, SOURCE_COMMAND, SOURCE_STATE = 0, 1, 2
 (L_NIN, L_IN, L_NOUT, L_OUT, L_NSTATE, L_STATE, L_COURSE, L_PROGRAM) = range(8)
 L_BASE = 8
@@ -120,6 +123,9 @@ def law_channels(x, cmd, ctrl, P, L, E, ch):
     ch[LC_Q_NED] = q - (c21 * wn + c22 * we + c23 * wd)
     ch[LC_R_NED] = r - (c31 * wn + c32 * we + c33 * wd)
     ch[LC_P], ch[LC_Q], ch[LC_R] = p, q, r
+    ch[LC_P_E] = p - b13 * omega                             # less the Earth's rate
+    ch[LC_Q_E] = q - b23 * omega
+    ch[LC_R_E] = r - b33 * omega
     ch[LC_VN], ch[LC_VE], ch[LC_VD] = vn, ve, vd
     ch[LC_MACH], ch[LC_QBAR], ch[LC_RHO] = vt / a_sound, 0.5 * rho * vt * vt, rho
     course = 0.0

@@ -30,13 +30,14 @@ from ..dynamics.state import CONTROL_NAMES, N_CONTROL
 from ..errors import InputError
 
 # S-119 standard input name -> law channel.  The body rates are those relative to the
-# local NED frame: zero in a trim, so a trimmed start is an equilibrium of the closed loop.
+# Earth, as the DAVE-ML aerodynamics read them in still air, and as NASA's simulations
+# fed the NESC F-16 law (check-case 13p1's steady turn: docs/verification.md).
 STANDARD_INPUTS = {
     "altitudeMsl": "h", "altitudeMSL": "h", "trueAirspeed": "vt",
     "equivalentAirspeed": "veq", "angleOfAttack": "alpha", "angleOfSideslip": "beta",
     "eulerAngle_Roll": "phi", "eulerAngle_Pitch": "theta", "eulerAngle_Yaw": "psi",
-    "bodyAngularRate_Roll": "p_ned", "bodyAngularRate_Pitch": "q_ned",
-    "bodyAngularRate_Yaw": "r_ned", "mach": "mach", "dynamicPressure": "qbar",
+    "bodyAngularRate_Roll": "p_e", "bodyAngularRate_Pitch": "q_e",
+    "bodyAngularRate_Yaw": "r_e", "mach": "mach", "dynamicPressure": "qbar",
     "airDensity": "rho", "geLatitude": "lat", "geLongitude": "lon",
 }
 # Scenario command -> (the law's input variable, dimension of the command's value)

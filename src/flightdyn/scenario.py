@@ -36,7 +36,7 @@ from .errors import InputError, closest
 TABLES = ("scenario", "earth", "atmosphere", "initial", "trim", "input", "run", "output",
           "disturbances", "fcs")
 FCS_KEYS = ("law", "sas", "autopilot", "keas_command", "altitude_command", "course_command",
-            "lateral_deviation", "command", "circle_pole")
+            "lateral_deviation", "command", "circle_pole", "sample_rate")
 POSITION_GEODETIC = ("latitude", "longitude")
 POSITION_FLAT = ("x_e", "y_e")
 VELOCITY_NED = ("v_north", "v_east", "v_down")
@@ -68,6 +68,7 @@ class LawRequest:
     lateral_deviation: str = "none"
     signals: tuple = ()
     circle_pole: int | None = None
+    sample_rate: float = 0.0           # Hz; 0: the law runs at every RK4 stage
 
 
 @dataclass(frozen=True)
@@ -142,7 +143,7 @@ def load_scenario(path: str | Path) -> Scenario:
     inputs = _inputs(data.get("input", []), path, lines)
     fcs = None
     if "fcs" in data:
-        fcs = _fcs(_table(data, "fcs", path, lines, units=units), earth, path)
+        fcs = _fcs(_table(data, "fcs", path, lines, units=units), earth, path, dt)
     channels = ()
     if sec["output"] is not None:
         sec["output"].check_unknown(("channels",))
@@ -200,7 +201,7 @@ def bind_law(scenario: Scenario, start):
                      initial_state(start, scenario.earth), scenario.earth.pack(),
                      sas=req.sas, autopilot=req.autopilot, commands=req.commands,
                      lateral_deviation=req.lateral_deviation, signals=req.signals, P=P,
-                     circle_pole=req.circle_pole)
+                     circle_pole=req.circle_pole, sample_rate=req.sample_rate)
 
 
 def trim_start(scenario: Scenario):
@@ -385,7 +386,7 @@ def _inputs(items, path, lines) -> tuple:
     return tuple(out)
 
 
-def _fcs(s: Section, earth: EarthModel, path: Path) -> LawRequest:
+def _fcs(s: Section, earth: EarthModel, path: Path, dt: float) -> LawRequest:
     from .fcs.daveml_law import COMMANDS, LATERAL_MODES
     from .signals import parse_signal
     s.check_unknown(FCS_KEYS)
@@ -439,6 +440,14 @@ def _fcs(s: Section, earth: EarthModel, path: Path) -> LawRequest:
                                       "with a control law the signals drive its commands "
                                       f"({', '.join(COMMANDS)})")
         signals.append(signal)
+    from .fcs.loader import frequency
+    rate = frequency(s, "sample_rate")
+    steps = 1.0 / (rate * dt) if rate > 0.0 else 1.0
+    if steps < 1.0 - 1e-9 or abs(steps - round(steps)) > 1e-9 * steps:
+        raise s.error("sample_rate", f"the law's sample period 1/sample_rate = {1.0 / rate:g} s "
+                                     f"must be a whole number of steps of dt = {dt:g} s ([run]), "
+                                     f"e.g. sample_rate = \"{1.0 / dt:g}Hz\"; leave it out to "
+                                     "run the law at every RK4 stage")
     return LawRequest(law=law, sas=switches["sas"], autopilot=switches["autopilot"],
                       commands=commands, lateral_deviation=lateral, signals=tuple(signals),
-                      circle_pole=circle_pole)
+                      circle_pole=circle_pole, sample_rate=rate)

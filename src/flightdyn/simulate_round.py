@@ -239,6 +239,7 @@ def _fly_law(law, x0, stages, P, E, dt, n, save_every):
     loop (:func:`~flightdyn.dynamics.round_fcs.law_loop`), and the controls come back with
     the disturbance columns behind them."""
     from .dynamics import round_fcs
+    law.check_step(dt)
     X0 = np.concatenate([x0, np.zeros(len(law.states))])
     delta = np.ascontiguousarray(law.command_delta(np.append(stages, n * dt)))
     width = N_CONTROL + (N_DIST if time_varying(P, int(P[P_AIR])) else 0)

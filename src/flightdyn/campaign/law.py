@@ -267,7 +267,9 @@ class LawCampaign(Campaign):
                                  f"start: {exc}") from None
         from ..simulate_round import air_parameters
         P, _ = air_parameters(sc.aircraft, start, sc.earth, sc.disturbances, sc.dt)
-        return cls(sc.aircraft, spec, seed, start, P, bind_law(sc, start))
+        law = bind_law(sc, start)
+        law.check_step(sc.dt)
+        return cls(sc.aircraft, spec, seed, start, P, law)
 
 
 @dataclass

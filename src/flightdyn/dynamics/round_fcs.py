@@ -72,8 +72,9 @@ N_LAW_CHANNELS = len(LAW_CHANNELS)
  LC_R_NED, LC_P, LC_Q, LC_R, LC_P_E, LC_Q_E, LC_R_E, LC_VN, LC_VE, LC_VD, LC_MACH, LC_QBAR,
  LC_RHO, LC_XTRACK_RATE, LC_LAT, LC_LON) = range(N_LAW_CHANNELS)
 SOURCE_CHANNEL, SOURCE_COMMAND, SOURCE_STATE = 0, 1, 2
-(L_NIN, L_IN, L_NOUT, L_OUT, L_NSTATE, L_STATE, L_COURSE, L_PROGRAM) = range(8)
-L_BASE = 8
+# L_HOLD: the law's sample period in s (0: the law runs at every RK4 stage)
+(L_NIN, L_IN, L_NOUT, L_OUT, L_NSTATE, L_STATE, L_COURSE, L_PROGRAM, L_HOLD) = range(9)
+L_BASE = 9
 L_LOWER = L_BASE + N_CONTROL
 L_UPPER = L_LOWER + N_CONTROL
 L_HEADER = L_UPPER + N_CONTROL
@@ -172,17 +173,33 @@ def law_controls(X, cmd, L, ch, regs, ctrl):
 
 
 @kernel(inline="always")
-def cl_dynamics(X, cmd, P, E, L, Xdot, aux, ch, regs, ctrl):
+def cl_dynamics(X, cmd, P, E, L, Xdot, aux, ch, regs, ctrl, held, sample):
     """dX/dt of the closed loop; the controls the law set are left in ``ctrl[:4]``.
     ``ctrl`` may carry the instant's disturbance vector behind the four controls (the
-    round-Earth kernels' convention): the law's air data see the same air as the airframe."""
+    round-Earth kernels' convention): the law's air data see the same air as the airframe.
+    ``sample``: run the law and keep its controls in ``held``; otherwise fly ``held``."""
     law_channels(X, cmd, ctrl, P, L, E, ch)
-    law_controls(X, cmd, L, ch, regs, ctrl)
+    if sample:
+        law_controls(X, cmd, L, ch, regs, ctrl)
+        for c in range(N_CONTROL):
+            held[c] = ctrl[c]
+    else:
+        for c in range(N_CONTROL):
+            ctrl[c] = held[c]
     re_.dynamics(X, ctrl, P, E, Xdot, aux)
     j = int(L[L_STATE])
     for i in range(int(L[L_NSTATE])):
         Xdot[re_.N_STATE + i] = L[j + 1] * ch[int(L[j])]
         j += 2
+
+
+@kernel(inline="always")
+def hold_steps(L, dt):
+    """Steps per law sample: 0 for a law run at every RK4 stage (``L[L_HOLD]`` = 0), else
+    the sample period over the step, rounded (the Python side checks it is a multiple)."""
+    if L[L_HOLD] <= 0.0:
+        return 0
+    return max(1, int(np.floor(L[L_HOLD] / dt + 0.5)))
 
 
 @kernel(inline="always")
@@ -205,7 +222,9 @@ def law_loop(X, base, delta, P, E, L, dt, n_steps, save_every, states_out, contr
     stage vectors the law writes its surfaces into (the open loop's disturbance history,
     :func:`~flightdyn.disturbances.kernels.disturbance_history`, value for value).  One
     loop around one inlined :func:`cl_dynamics`, as :func:`~.round_earth.rk4_step`; the
-    quaternion renormalised after each step.  Saved rows (every ``save_every`` steps)
+    quaternion renormalised after each step.  The law runs at every stage, or, with a
+    sample period ``L[L_HOLD]`` (m steps), at the first stage of every m-th step, its
+    controls held (zero-order hold) until the next sample.  Saved rows (every ``save_every`` steps)
     hold X and the controls the law set at that instant, with the disturbance vector
     behind them when ``controls_out`` has the columns (zeros in steady air).
     Returns (status, steps done)."""
@@ -220,6 +239,8 @@ def law_loop(X, base, delta, P, E, L, dt, n_steps, save_every, states_out, contr
     gusty, nc, z, zh, ze = air_buffers(P, o_air, N_CONTROL)
     c0, cm, c1 = np.zeros(nc), np.zeros(nc), np.zeros(nc)     # t_k, t_k + dt/2, t_(k+1)
     cmd = np.empty(base.shape[0])
+    held = np.zeros(N_CONTROL)
+    every = hold_steps(L, dt)          # 0: the law at every stage; m: at every m-th step
     rows = states_out.shape[0]
     width = controls_out.shape[1]
     for k in range(n_steps + 1):
@@ -234,7 +255,8 @@ def law_loop(X, base, delta, P, E, L, dt, n_steps, save_every, states_out, contr
             stage_commands(base, delta, row, cmd)
             if stage == 0:
                 ctrl = c0 if fresh else c1
-                cl_dynamics(X, cmd, P, E, L, k1, aux, ch, regs, ctrl)
+                cl_dynamics(X, cmd, P, E, L, k1, aux, ch, regs, ctrl, held,
+                            every == 0 or k % every == 0)
                 if save:
                     states_out[k // save_every, :] = X
                     for c in range(width):
@@ -245,7 +267,7 @@ def law_loop(X, base, delta, P, E, L, dt, n_steps, save_every, states_out, contr
             else:
                 kk = k2 if stage == 1 else (k3 if stage == 2 else k4)
                 ctrl = cm if stage < 3 else c1
-                cl_dynamics(tmp, cmd, P, E, L, kk, aux, ch, regs, ctrl)
+                cl_dynamics(tmp, cmd, P, E, L, kk, aux, ch, regs, ctrl, held, every == 0)
                 h = 0.5 * dt if stage == 1 else dt
             if stage < 3:
                 for i in range(n):

@@ -87,6 +87,16 @@ class RoundLaw:
                 out[:, self.commands.index(name)] += sig.value(times)
         return out
 
+    def check_step(self, dt: float) -> None:
+        """Refuse a step the law's sample period is not a whole number of."""
+        period = float(self.L[rf.L_HOLD])
+        if period > 0.0:
+            m = period / dt
+            if abs(m - round(m)) > 1e-9 * max(1.0, m) or round(m) < 1:
+                raise InputError(f"the control law's sample period 1/sample_rate = {period:g} s "
+                                 f"is not a whole number of integration steps (dt = {dt:g} s)",
+                                 file=self.path)
+
     def describe(self) -> dict:
         return {"law": self.path, **(self.settings or {}),
                 "commands_at_start": {n: float(v) for n, v in zip(self.commands, self.base)},
@@ -119,13 +129,15 @@ def _factor(model, v) -> float:
 
 def build_law(path, aircraft, controls, x0, earth_params, *, sas=True, autopilot=True,
               commands=None, lateral_deviation="none", signals=(), P=None,
-              circle_pole=None) -> RoundLaw:
+              circle_pole=None, sample_rate=0.0) -> RoundLaw:
     """Bind the DAVE-ML control law at ``path`` to ``aircraft``, trimmed at round-Earth
     state ``x0`` with ``controls`` (SI).  ``commands``: command name -> SI value or "trim"
     (the value at x0); ``lateral_deviation``: "none" (the command alone) or "cross_track"
     (the integral of ``xtrack_rate`` plus the command).  ``P``: the aircraft's packed
     parameters with the air it flies in (default: still air).  ``circle_pole`` (0 or 1)
-    sets the circling navigator's selector, for a law that has one (F16_gnc.dml)."""
+    sets the circling navigator's selector, for a law that has one (F16_gnc.dml).
+    ``sample_rate`` (Hz, > 0): the law runs at that rate, its outputs held between samples,
+    as a flight control computer's frame; 0 (the default) runs it at every RK4 stage."""
     from ..dynamics.params import pack as pack_params
     path = Path(path)
     P = pack_params(aircraft) if P is None else P
@@ -153,6 +165,10 @@ def build_law(path, aircraft, controls, x0, earth_params, *, sas=True, autopilot
         packed[init + reg] = value
     for reg in trims.values():
         packed[init + reg] = 0.0
+    sample_rate = float(sample_rate)
+    if not (math.isfinite(sample_rate) and sample_rate >= 0.0):
+        raise InputError(f"sample_rate must be a frequency >= 0 (0: every RK4 stage), got "
+                         f"{sample_rate!r}", file=str(path))
     states = ("cross_track",) if lateral_deviation == "cross_track" else ()
     course = names.index("course_command") if "course_command" in names else -1
 
@@ -170,6 +186,7 @@ def build_law(path, aircraft, controls, x0, earth_params, *, sas=True, autopilot
         head[rf.L_STATE] = head[rf.L_OUT] + len(body_out)
         head[rf.L_PROGRAM] = head[rf.L_STATE] + len(body_st)
         head[rf.L_COURSE] = course
+        head[rf.L_HOLD] = 1.0 / sample_rate if sample_rate > 0.0 else 0.0
         head[rf.L_BASE:rf.L_BASE + N_CONTROL] = controls
         head[rf.L_LOWER:rf.L_LOWER + N_CONTROL] = aircraft.limits.lower
         head[rf.L_UPPER:rf.L_UPPER + N_CONTROL] = aircraft.limits.upper
@@ -192,6 +209,7 @@ def build_law(path, aircraft, controls, x0, earth_params, *, sas=True, autopilot
     settings = {"sas": bool(sas), "autopilot": bool(autopilot),
                 "lateral_deviation": lateral_deviation,
                 **({"circle_pole": int(circle_pole)} if circle_pole is not None else {}),
+                **({"sample_rate_hz": sample_rate} if sample_rate > 0.0 else {}),
                 "trim_inputs": {n: float(packed[init + r]) for n, r in trims.items()}}
     return RoundLaw(str(path), pack(packed), tuple(names), base, tuple(signals), states,
                     settings)

@@ -99,6 +99,11 @@ def _name(sec: Section) -> str:
     return name
 
 
+def frequency(sec: Section, key: str) -> float:
+    """An optional ``key`` = "100Hz" (or a number in Hz), > 0; 0.0 when absent."""
+    return _quantity(sec, key, "frequency", default=0.0, positive=True)
+
+
 def _quantity(sec: Section, key: str, dimension: str | None, *, default=None,
               nonnegative=False, positive=False):
     """A number (SI) or a string with a unit of ``dimension`` (None: any unit)."""

@@ -128,7 +128,7 @@ def test_comparison_catches_a_wrong_model():
 # Case 13p1 (the F-16 autopilot's +100 ft altitude step) has three sims; leaving out the
 # most deviant one leaves two, so a quantity's spread is the gap between them.  flightdyn
 # follows SIM 05 closely (v_n, v_e to 0.003 ft/s, altitude to 0.11 ft, the steady turn of
-# the course hold after 12 s to the printed digits) and is within the spread on every
+# the course hold after 12 s to 5e-5 lbf and 2e-5 deg) and is within the spread on every
 # other quantity; on these it widens the spread of the bundled data (0.5 s rows) by the
 # factor given (measured: 1.993, 1.002, 1.006, 1.010, 1.103, 1.130), all in the climb
 # transient right after the step (t = 5.5 s).  The longitudinal ones are the timing of

@@ -387,7 +387,8 @@ def _inputs(items, path, lines) -> tuple:
 
 
 def _fcs(s: Section, earth: EarthModel, path: Path, dt: float) -> LawRequest:
-    from .fcs.daveml_law import COMMANDS, LATERAL_MODES
+    from .fcs.daveml_law import COMMANDS, LATERAL_MODES, whole_steps
+    from .fcs.loader import frequency
     from .signals import parse_signal
     s.check_unknown(FCS_KEYS)
     if not earth.round:
@@ -440,10 +441,8 @@ def _fcs(s: Section, earth: EarthModel, path: Path, dt: float) -> LawRequest:
                                       "with a control law the signals drive its commands "
                                       f"({', '.join(COMMANDS)})")
         signals.append(signal)
-    from .fcs.loader import frequency
     rate = frequency(s, "sample_rate")
-    steps = 1.0 / (rate * dt) if rate > 0.0 else 1.0
-    if steps < 1.0 - 1e-9 or abs(steps - round(steps)) > 1e-9 * steps:
+    if rate > 0.0 and not whole_steps(1.0 / rate, dt):
         raise s.error("sample_rate", f"the law's sample period 1/sample_rate = {1.0 / rate:g} s "
                                      f"must be a whole number of steps of dt = {dt:g} s ([run]), "
                                      f"e.g. sample_rate = \"{1.0 / dt:g}Hz\"; leave it out to "

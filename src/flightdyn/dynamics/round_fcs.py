@@ -224,10 +224,10 @@ def law_loop(X, base, delta, P, E, L, dt, n_steps, save_every, states_out, contr
     loop around one inlined :func:`cl_dynamics`, as :func:`~.round_earth.rk4_step`; the
     quaternion renormalised after each step.  The law runs at every stage, or, with a
     sample period ``L[L_HOLD]`` (m steps), at the first stage of every m-th step, its
-    controls held (zero-order hold) until the next sample.  Saved rows (every ``save_every`` steps)
-    hold X and the controls the law set at that instant, with the disturbance vector
-    behind them when ``controls_out`` has the columns (zeros in steady air).
-    Returns (status, steps done)."""
+    controls held (zero-order hold) until the next sample.  Saved rows (every
+    ``save_every`` steps) hold X and the controls the law set at that instant, with the
+    disturbance vector behind them when ``controls_out`` has the columns (zeros in steady
+    air).  Returns (status, steps done)."""
     n = X.shape[0]
     k1, k2, k3, k4, tmp = np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n)
     aux = np.empty(re_.N_AUX)

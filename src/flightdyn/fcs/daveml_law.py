@@ -90,17 +90,21 @@ class RoundLaw:
     def check_step(self, dt: float) -> None:
         """Refuse a step the law's sample period is not a whole number of."""
         period = float(self.L[rf.L_HOLD])
-        if period > 0.0:
-            m = period / dt
-            if abs(m - round(m)) > 1e-9 * max(1.0, m) or round(m) < 1:
-                raise InputError(f"the control law's sample period 1/sample_rate = {period:g} s "
-                                 f"is not a whole number of integration steps (dt = {dt:g} s)",
-                                 file=self.path)
+        if period > 0.0 and not whole_steps(period, dt):
+            raise InputError(f"the control law's sample period 1/sample_rate = {period:g} s "
+                             f"is not a whole number of integration steps (dt = {dt:g} s)",
+                             file=self.path)
 
     def describe(self) -> dict:
         return {"law": self.path, **(self.settings or {}),
                 "commands_at_start": {n: float(v) for n, v in zip(self.commands, self.base)},
                 "signals": [repr(s) for s in self.signals], "states": list(self.states)}
+
+
+def whole_steps(period: float, dt: float) -> bool:
+    """Whether a law sample period is one or more whole integration steps."""
+    m = period / dt
+    return m >= 1.0 - 1e-9 and abs(m - round(m)) <= 1e-9 * m
 
 
 def _control_map(aircraft) -> dict[str, tuple[int, float]]:
